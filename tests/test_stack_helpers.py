@@ -1,0 +1,161 @@
+"""Tests of scripts/lib/stack.sh with a real master and a real node (rope_state_relay)."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import signal
+import socket
+import subprocess
+import time
+
+import pytest
+import rosgraph
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        return s.getsockname()[1]
+
+
+def start_script(body: str, run_dir: pathlib.Path, port: int) -> subprocess.Popen:
+    script = f"""
+set -u
+source "{ROOT}/scripts/env.sh"
+export ROS_MASTER_URI=http://localhost:{port}
+source "{ROOT}/scripts/lib/stack.sh"
+stack_init "{run_dir}"
+{body}
+"""
+    env = dict(os.environ, ROS_HOME=str(run_dir / "ros_home"))
+    return subprocess.Popen(
+        ["bash", "-c", script],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+        start_new_session=True,  # its own process group, as a terminal's Ctrl-C would see it
+    )
+
+
+def read_until(proc: subprocess.Popen, marker: str, timeout_s: float) -> str:
+    seen = []
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        seen.append(line)
+        if marker in line:
+            return "".join(seen)
+    proc.kill()
+    pytest.fail(f"no '{marker}' within {timeout_s} s; output:\n{''.join(seen)}")
+
+
+def recorded_pids(run_dir: pathlib.Path) -> dict[str, int]:
+    rows = (line.split() for line in (run_dir / "pids").read_text().splitlines())
+    return {name: int(pid) for pid, name in rows}
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.killpg(pid, 0)
+        return True
+    except ProcessLookupError:
+        return False
+
+
+def master_online(port: int) -> bool:
+    return rosgraph.is_master_online(f"http://localhost:{port}")
+
+
+def test_master_node_waits_and_ctrl_c_stops_everything(tmp_path):
+    port = free_port()
+    proc = start_script(
+        """
+stack_start_master 20
+stack_start_node relay rope_common rope_state_relay rope_state_out:=/rope/state
+stack_wait_topic /rope/state 20
+echo READY
+stack_idle
+""",
+        tmp_path,
+        port,
+    )
+    read_until(proc, "READY", 60)
+    pids = recorded_pids(tmp_path)
+    assert set(pids) == {"roscore", "relay"}
+    assert all(alive(pid) for pid in pids.values())
+    assert master_online(port)
+
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C
+    output, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 130, output
+    assert "stopped relay" in output and "stopped roscore" in output
+    assert output.index("stopped relay") < output.index("stopped roscore")
+    assert not any(alive(pid) for pid in pids.values())
+    assert not master_online(port)
+
+
+def test_wait_times_out_with_a_clear_message_and_cleans_up(tmp_path):
+    port = free_port()
+    proc = start_script(
+        """
+stack_start_master 20
+stack_wait_service /no/such/service 1 || exit 3
+""",
+        tmp_path,
+        port,
+    )
+    output, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 3, output
+    assert "timed out after 1 s waiting for service /no/such/service" in output
+    assert "stopped roscore" in output
+    assert not master_online(port)
+
+
+def test_uses_a_running_master_and_leaves_it_running(tmp_path):
+    port = free_port()
+    master = subprocess.Popen(
+        ["roscore", "-p", str(port)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=dict(os.environ, ROS_HOME=str(tmp_path / "ros_home")),
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 20
+        while not master_online(port):
+            assert time.monotonic() < deadline, "roscore did not come up"
+            time.sleep(0.1)
+        proc = start_script("stack_start_master 20\n", tmp_path, port)
+        output, _ = proc.communicate(timeout=30)
+        assert proc.returncode == 0, output
+        assert "using the running master" in output
+        assert master_online(port)
+    finally:
+        os.killpg(master.pid, signal.SIGINT)
+        master.wait(timeout=20)
+
+
+def test_a_node_that_exits_is_reported_by_idle(tmp_path):
+    port = free_port()
+    proc = start_script(
+        """
+stack_start_master 20
+stack_start_node relay rope_common rope_state_relay _marker_width_m:=-1
+stack_idle
+echo "idle returned $?"
+""",
+        tmp_path,
+        port,
+    )
+    output, _ = proc.communicate(timeout=60)
+    assert "relay exited; see" in output, output
+    assert "idle returned 1" in output
+    log = (tmp_path / "logs" / "relay.log").read_text()
+    assert "~marker_width_m is -1.0, expected a positive width" in log, log
+    assert not master_online(port)
