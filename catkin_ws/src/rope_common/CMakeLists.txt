@@ -21,7 +21,10 @@ catkin_package(
 
 include_directories(include ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIRS})
 
-add_library(${PROJECT_NAME} src/rope_msgs_conversions.cpp)
+add_library(${PROJECT_NAME}
+  src/rope_geometry.cpp
+  src/rope_msgs_conversions.cpp
+  src/topdown_camera.cpp)
 add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
 target_link_libraries(${PROJECT_NAME} ${catkin_LIBRARIES})
 
@@ -35,4 +38,8 @@ install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_
 if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_rope_msgs_conversions test/test_rope_msgs_conversions.cpp)
   target_link_libraries(test_rope_msgs_conversions ${PROJECT_NAME} gtest_main)
+  catkin_add_gtest(test_rope_geometry test/test_rope_geometry.cpp)
+  target_link_libraries(test_rope_geometry ${PROJECT_NAME} gtest_main)
+  catkin_add_gtest(test_topdown_camera test/test_topdown_camera.cpp)
+  target_link_libraries(test_topdown_camera ${PROJECT_NAME} gtest_main)
 endif()

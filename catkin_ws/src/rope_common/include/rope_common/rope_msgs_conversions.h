@@ -15,15 +15,9 @@
 #include <rope_msgs/RopeState.h>
 #include <rope_msgs/Rollout.h>
 
+#include "rope_common/rope_state.h"
+
 namespace rope_common {
-
-/// Points in a rope state (64 segments; node 0 is one end).
-constexpr int kNumRopePoints = 65;
-/// The frame every rope state is expressed in.
-inline constexpr const char* kTableFrame = "table";
-
-/// A rope state: row i is point i, columns x and y in metres, frame `table`.
-using RopePoints = Eigen::Matrix<double, kNumRopePoints, 2>;
 
 /// Raised for a malformed message; what() names the field and the value.
 class MessageError : public std::invalid_argument {
