@@ -16,7 +16,34 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(HDF5 REQUIRED COMPONENTS CXX)
 find_package(yaml-cpp REQUIRED)
 
-catkin_package(CATKIN_DEPENDS ${CATKIN_COMPONENTS})
+catkin_package(
+  INCLUDE_DIRS include
+  LIBRARIES ${PROJECT_NAME}
+  CATKIN_DEPENDS ${CATKIN_COMPONENTS})
 
-# Not written yet: the rope world, Panda kinematics, camera renderer, dataset generator and
-# sim_node (see README.md).
+include_directories(include)
+include_directories(SYSTEM ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIRS} ${BULLET_INCLUDE_DIRS})
+
+# The ROS-free core: rope world, parameters (more to come: kinematics, renderer, datasets).
+add_library(${PROJECT_NAME}
+  src/rope_params.cpp
+  src/rope_world.cpp)
+target_link_libraries(${PROJECT_NAME} ${catkin_LIBRARIES} ${BULLET_LIBRARIES} yaml-cpp)
+add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
+
+add_executable(bench_sim src/tools/bench_sim.cpp)
+target_link_libraries(bench_sim ${PROJECT_NAME})
+
+install(TARGETS ${PROJECT_NAME} bench_sim
+  ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
+install(DIRECTORY config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+
+if(CATKIN_ENABLE_TESTING)
+  catkin_add_gtest(test_rope_params test/test_rope_params.cpp)
+  target_link_libraries(test_rope_params ${PROJECT_NAME} gtest_main)
+  catkin_add_gtest(test_rope_world test/test_rope_world.cpp)
+  target_link_libraries(test_rope_world ${PROJECT_NAME} gtest_main)
+endif()

@@ -1,0 +1,124 @@
+// A Bullet soft-body rope lying on a box-shaped table, with a kinematic gripper body that grasps
+// one node through an anchor. ROS-free; used by the dataset generator, the benchmark and sim_node.
+#pragma once
+
+#include <memory>
+#include <random>
+#include <stdexcept>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "panda_bullet_sim/rope_params.h"
+#include "rope_common/rope_geometry.h"
+#include "rope_common/rope_state.h"
+
+class btBroadphaseInterface;
+class btCollisionDispatcher;
+class btRigidBody;
+class btSequentialImpulseConstraintSolver;
+class btSoftBody;
+class btSoftBodyRigidBodyCollisionConfiguration;
+class btSoftRigidDynamicsWorld;
+class btDefaultMotionState;
+class btCollisionShape;
+
+namespace panda_bullet_sim {
+
+/// The simulation became unstable (stretched or exploded rope, a node under the table, NaN); the
+/// state is not to be used. what() says which check failed, with the values.
+class RopeInstabilityError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// What one scripted action did.
+struct ActionReport {
+  int sim_node = -1;            ///< simulation node that was grasped
+  double simulated_s = 0.0;     ///< simulated time of the whole action, seconds
+  int steps = 0;                ///< physics steps
+  bool settled = false;         ///< every node slower than settle_speed_mps at the end
+};
+
+class RopeWorld {
+ public:
+  /// Builds the world and a straight rope along the table's y axis. Throws std::invalid_argument
+  /// for invalid parameters.
+  explicit RopeWorld(const RopeParams& params);
+  ~RopeWorld();
+  RopeWorld(const RopeWorld&) = delete;
+  RopeWorld& operator=(const RopeWorld&) = delete;
+
+  const RopeParams& params() const { return params_; }
+
+  /// Lays the rope along a planar polyline (x, y in metres, `table`; any number of points >= 2),
+  /// scaled about its centroid to the rope's length, and lets it settle. Throws
+  /// std::invalid_argument for a degenerate or non-finite polyline, or one outside the workspace.
+  void reset(const rope_common::Polyline& planar);
+  /// Lays the rope along a random b-spline with 6 control points inside the workspace.
+  void resetRandom(std::mt19937_64& rng);
+
+  /// One action (paper Sec. IV-A): grasp state point `node` (0..64), lift it by grasp_height_m,
+  /// move it by `displacement_m` (metres, `table`) at no more than max_speed_mps, lower it,
+  /// release it, settle. Throws std::invalid_argument for a node out of range, a displacement
+  /// that is not finite or longer than max_displacement_m, or a target outside the workspace;
+  /// throws RopeInstabilityError when the simulation fails.
+  ActionReport applyAction(int node, const Eigen::Vector2d& displacement_m);
+
+  /// The 65-point state, x and y in metres: the simulation nodes resampled at 65 equal steps of
+  /// the rope's rest length (with 65 nodes, the nodes themselves).
+  rope_common::RopePoints state() const;
+  /// Simulation node positions, num_nodes x 3, metres, `table`.
+  rope_common::Polyline nodePositions() const;
+  /// Current rope length along its nodes, metres.
+  double currentLength() const;
+  /// Fastest node speed, m/s.
+  double maxNodeSpeed() const;
+  /// Simulated seconds since construction.
+  double simTime() const { return sim_time_s_; }
+
+  // --- Low level, for an externally driven gripper (sim_node's kinematic Panda) -------------
+  /// Moves the gripper body (TCP, metres, `table`); it reaches the pose in the next step.
+  void setGripperPosition(const Eigen::Vector3d& tcp_m);
+  Eigen::Vector3d gripperPosition() const;
+  /// Anchors the simulation node nearest the gripper if it is within `capture_radius_m`;
+  /// returns the grasped state point index (0..64) or -1.
+  int grasp(double capture_radius_m);
+  /// Releases whatever is grasped (the rope's bending rest shape becomes its current shape once
+  /// it has settled: call settle()).
+  void release();
+  /// State point index (0..64) grasped now, or -1.
+  int graspedNode() const;
+  /// Advances the physics by one step. Throws RopeInstabilityError.
+  void step();
+  /// Steps until settled or settle_timeout_s; returns whether it settled.
+  bool settle();
+  /// Throws RopeInstabilityError unless the rope is finite, above the table and not stretched.
+  void checkStable() const;
+
+ private:
+  void buildRope(const rope_common::Polyline& nodes_xyz);
+  /// Makes the current shape the bending links' rest shape.
+  void relaxBending();
+  void moveGripperTo(const Eigen::Vector3d& target, ActionReport& report);
+  void placeGripper(const Eigen::Vector3d& tcp_m);
+  int simNodeOfStatePoint(int node) const;
+
+  RopeParams params_;
+  std::unique_ptr<btSoftBodyRigidBodyCollisionConfiguration> collision_config_;
+  std::unique_ptr<btCollisionDispatcher> dispatcher_;
+  std::unique_ptr<btBroadphaseInterface> broadphase_;
+  std::unique_ptr<btSequentialImpulseConstraintSolver> solver_;
+  std::unique_ptr<btSoftRigidDynamicsWorld> world_;
+  std::unique_ptr<btCollisionShape> table_shape_;
+  std::unique_ptr<btRigidBody> table_;
+  std::unique_ptr<btCollisionShape> gripper_shape_;
+  std::unique_ptr<btDefaultMotionState> gripper_motion_;
+  std::unique_ptr<btRigidBody> gripper_;
+  btSoftBody* rope_ = nullptr;  // owned here, registered with world_
+  int grasped_sim_node_ = -1;
+  double sim_time_s_ = 0.0;
+  long steps_since_check_ = 0;
+};
+
+}  // namespace panda_bullet_sim

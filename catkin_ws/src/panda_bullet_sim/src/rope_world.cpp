@@ -1,0 +1,394 @@
+#include "panda_bullet_sim/rope_world.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <vector>
+
+#include <BulletSoftBody/btSoftBodyRigidBodyCollisionConfiguration.h>
+#include <BulletSoftBody/btSoftRigidDynamicsWorld.h>
+#include <btBulletDynamicsCommon.h>
+
+namespace panda_bullet_sim {
+namespace {
+
+constexpr double kGravity = 9.81;             // m/s^2
+// Thick, so that the signed distance field Bullet samples around the table (on a coarse voxel
+// grid) is the distance to the top face everywhere near it: with a thin table, the field inside it
+// interpolates towards the bottom face and a node pressed slightly in falls through.
+constexpr double kTableThickness = 1.0;       // m
+constexpr double kSdfVoxelM = 0.05;           // m, voxel of that field
+constexpr double kGripperRadius = 0.01;       // m, the gripper body (it collides with nothing)
+constexpr int kStabilityCheckEvery = 10;      // steps
+
+template <typename... Parts>
+std::string join(const Parts&... parts) {
+  std::ostringstream text;
+  (text << ... << parts);
+  return text.str();
+}
+
+btVector3 toBt(const Eigen::Vector3d& v) { return btVector3(v.x(), v.y(), v.z()); }
+Eigen::Vector3d toEigen(const btVector3& v) { return {v.x(), v.y(), v.z()}; }
+
+}  // namespace
+
+RopeWorld::RopeWorld(const RopeParams& params) : params_(params) {
+  params_.validate();
+  collision_config_ = std::make_unique<btSoftBodyRigidBodyCollisionConfiguration>();
+  dispatcher_ = std::make_unique<btCollisionDispatcher>(collision_config_.get());
+  broadphase_ = std::make_unique<btDbvtBroadphase>();
+  solver_ = std::make_unique<btSequentialImpulseConstraintSolver>();
+  world_ = std::make_unique<btSoftRigidDynamicsWorld>(dispatcher_.get(), broadphase_.get(),
+                                                      solver_.get(), collision_config_.get());
+  world_->setGravity(btVector3(0, 0, -kGravity));
+  // The soft-body world info has a gravity of its own, which the rope uses.
+  btSoftBodyWorldInfo& info = world_->getWorldInfo();
+  info.m_gravity = btVector3(0, 0, -kGravity);
+  info.air_density = 0;
+  info.water_density = 0;
+  info.m_sparsesdf.Initialize();
+  info.m_sparsesdf.setDefaultVoxelsz(kSdfVoxelM);
+  info.m_sparsesdf.Reset();
+
+  // A box, not a btStaticPlaneShape: soft bodies collide with a plane unreliably.
+  const double half = params_.workspace_m;  // the table is twice the workspace on each side
+  table_shape_ = std::make_unique<btBoxShape>(btVector3(half, half, kTableThickness / 2));
+  table_shape_->setMargin(0.001);
+  btTransform table_pose;
+  table_pose.setIdentity();
+  table_pose.setOrigin(btVector3(0, 0, -kTableThickness / 2));  // top surface at z = 0
+  table_ = std::make_unique<btRigidBody>(
+      btRigidBody::btRigidBodyConstructionInfo(0.0, nullptr, table_shape_.get()));
+  table_->setWorldTransform(table_pose);
+  table_->setFriction(1.0);  // the rope's friction parameter says it all (see buildRope)
+  world_->addRigidBody(table_.get());
+
+  // The gripper: a kinematic body the grasped node is anchored to; it touches nothing else.
+  gripper_shape_ = std::make_unique<btSphereShape>(kGripperRadius);
+  btTransform gripper_pose;
+  gripper_pose.setIdentity();
+  gripper_pose.setOrigin(btVector3(0, 0, 0.3));
+  gripper_motion_ = std::make_unique<btDefaultMotionState>(gripper_pose);
+  gripper_ = std::make_unique<btRigidBody>(
+      btRigidBody::btRigidBodyConstructionInfo(0.0, gripper_motion_.get(), gripper_shape_.get()));
+  gripper_->setCollisionFlags(gripper_->getCollisionFlags() |
+                              btCollisionObject::CF_KINEMATIC_OBJECT |
+                              btCollisionObject::CF_NO_CONTACT_RESPONSE);
+  gripper_->setActivationState(DISABLE_DEACTIVATION);
+  world_->addRigidBody(gripper_.get(), btBroadphaseProxy::SensorTrigger, 0);
+
+  // A straight rope along y where it fits the workspace, else a random one (seed 0).
+  if (params_.length_m < params_.workspace_m) {
+    rope_common::Polyline straight(2, 2);
+    straight << 0.0, -params_.length_m / 2, 0.0, params_.length_m / 2;
+    reset(straight);
+  } else {
+    std::mt19937_64 rng(0);
+    resetRandom(rng);
+  }
+}
+
+RopeWorld::~RopeWorld() {
+  if (rope_) {
+    world_->removeSoftBody(rope_);
+    delete rope_;
+  }
+  world_->removeRigidBody(gripper_.get());
+  world_->removeRigidBody(table_.get());
+}
+
+void RopeWorld::buildRope(const rope_common::Polyline& nodes_xyz) {
+  if (rope_) {
+    world_->removeSoftBody(rope_);
+    delete rope_;
+    rope_ = nullptr;
+  }
+  grasped_sim_node_ = -1;
+  const int n = params_.num_nodes;
+  std::vector<btVector3> x(n);
+  std::vector<btScalar> m(n, params_.mass_kg / n);
+  for (int i = 0; i < n; ++i) x[i] = btVector3(nodes_xyz(i, 0), nodes_xyz(i, 1), nodes_xyz(i, 2));
+  rope_ = new btSoftBody(&world_->getWorldInfo(), n, x.data(), m.data());
+
+  // Structural links with the rest length of a straight rope of the right length, and bending
+  // links between nodes i and i + 2. The bending links' rest lengths are the shape the rope
+  // lies in (relaxBending): a rope on a table stays where it was put. With a straight rest shape
+  // the rope creeps forever, since Bullet's soft-body friction is kinetic only (no stiction).
+  const double segment = params_.length_m / (n - 1);
+  rope_->m_materials[0]->m_kLST = params_.linear_stiffness;
+  for (int i = 0; i + 1 < n; ++i) rope_->appendLink(i, i + 1);
+  if (params_.bending_stiffness > 0.0) {
+    btSoftBody::Material* bending = rope_->appendMaterial();
+    bending->m_kLST = params_.bending_stiffness;
+    for (int i = 0; i + 2 < n; ++i) rope_->appendLink(i, i + 2, bending);
+  }
+  for (int l = 0; l < rope_->m_links.size(); ++l) {
+    btSoftBody::Link& link = rope_->m_links[l];
+    if (link.m_material == rope_->m_materials[0]) link.m_rl = segment;
+  }
+  relaxBending();
+  btSoftBody::Config& cfg = rope_->m_cfg;
+  cfg.piterations = params_.solver_iterations;
+  cfg.kDP = params_.damping;
+  // Bullet removes (1 - kDF * table friction) of a contact's sliding per iteration, so a higher
+  // kDF is slipperier; the parameter is stated the intuitive way round.
+  cfg.kDF = 1.0 - params_.friction;
+  // Contacts with the static table use the "kinetic" hardness kKHR. Bullet's default 0.1 lets a
+  // node sink a few millimetres into the margin; 0.3 and more make the rope bounce on the table
+  // and never settle (measured: 0 of 100 actions settled at 0.5, 100 of 100 at 0.1).
+  cfg.kKHR = params_.contact_hardness;
+  // Bullet's default anchor hardness: its anchor corrects velocity and position together, and
+  // at 1.0 the two overshoot (the grasped node was seen 9 mm under its gripper).
+  cfg.kAHR = 0.7;
+  cfg.collisions = btSoftBody::fCollision::SDF_RS;
+  // A margin of the rope's radius (Bullet's default 0.25 m would make the rope fly off).
+  rope_->getCollisionShape()->setMargin(params_.radius_m);
+  rope_->setActivationState(DISABLE_DEACTIVATION);
+  world_->addSoftBody(rope_);
+}
+
+void RopeWorld::relaxBending() {
+  // The rest length of the link from node i to i + 2 keeps the current angle at node i + 1 with
+  // both segments at their rest length: chord / (|segment 1| + |segment 2|) times 2 segments.
+  // Taking the current chord itself would lock in any stretch of the two segments.
+  const double segment = params_.length_m / (params_.num_nodes - 1);
+  for (int l = 0; l < rope_->m_links.size(); ++l) {
+    btSoftBody::Link& link = rope_->m_links[l];
+    if (link.m_material == rope_->m_materials[0]) continue;
+    const btSoftBody::Node* a = link.m_n[0];
+    const btSoftBody::Node* c = link.m_n[1];
+    const btSoftBody::Node* b = &rope_->m_nodes[static_cast<int>(a - &rope_->m_nodes[0]) + 1];
+    const double arms = (b->m_x - a->m_x).length() + (c->m_x - b->m_x).length();
+    const double chord = (c->m_x - a->m_x).length();
+    link.m_rl = arms > 0.0 ? 2.0 * segment * chord / arms : 2.0 * segment;
+  }
+  rope_->updateConstants();
+}
+
+void RopeWorld::reset(const rope_common::Polyline& planar) {
+  if (planar.rows() < 2 || planar.cols() != 2)
+    throw std::invalid_argument(join("reset polyline is ", planar.rows(), " x ", planar.cols(),
+                                     ", expected at least 2 rows of x, y"));
+  if (!planar.allFinite()) throw std::invalid_argument("reset polyline has a non-finite point");
+  const double length = rope_common::polylineLength(planar);
+  if (!(length > 1e-6)) throw std::invalid_argument("reset polyline has zero length");
+  const Eigen::RowVector2d centroid = planar.colwise().mean();
+  const rope_common::Polyline scaled =
+      (planar.rowwise() - centroid) * (params_.length_m / length) + centroid.replicate(planar.rows(), 1);
+  const double half = params_.workspace_m / 2.0;
+  const double extent = scaled.cwiseAbs().maxCoeff();
+  if (extent > half)
+    throw std::invalid_argument(join("reset state reaches ", extent, " m from the table origin "
+                                     "(after scaling to the rope's length), outside the ",
+                                     params_.workspace_m, " m workspace"));
+  const rope_common::Polyline nodes2d = rope_common::resamplePolyline(scaled, params_.num_nodes);
+  rope_common::Polyline nodes(params_.num_nodes, 3);
+  nodes.leftCols(2) = nodes2d;
+  nodes.col(2).setConstant(params_.radius_m);  // resting on the table
+  buildRope(nodes);
+  settle();
+  checkStable();
+  relaxBending();
+}
+
+void RopeWorld::resetRandom(std::mt19937_64& rng) {
+  rope_common::RandomRopeParams random;
+  random.length_m = params_.length_m;
+  random.workspace_m = params_.workspace_m;
+  reset(rope_common::randomBSplineRope(rng, random));
+}
+
+int RopeWorld::simNodeOfStatePoint(int node) const {
+  return static_cast<int>(std::lround(node * (params_.num_nodes - 1) / 64.0));
+}
+
+ActionReport RopeWorld::applyAction(int node, const Eigen::Vector2d& displacement_m) {
+  if (node < 0 || node >= rope_common::kNumRopePoints)
+    throw std::invalid_argument(join("action node is ", node, ", expected 0..64"));
+  if (!displacement_m.allFinite())
+    throw std::invalid_argument(join("action displacement is (", displacement_m.x(), ", ",
+                                     displacement_m.y(), "), expected finite metres"));
+  if (displacement_m.norm() > params_.max_displacement_m)
+    throw std::invalid_argument(join("action displacement is ", displacement_m.norm(),
+                                     " m, longer than max_displacement_m ",
+                                     params_.max_displacement_m));
+  const int j = simNodeOfStatePoint(node);
+  const Eigen::Vector3d start = toEigen(rope_->m_nodes[j].m_x);
+  const Eigen::Vector2d target = start.head<2>() + displacement_m;
+  if (target.cwiseAbs().maxCoeff() > params_.workspace_m / 2.0)
+    throw std::invalid_argument(join("action moves node ", node, " to (", target.x(), ", ",
+                                     target.y(), "), outside the ", params_.workspace_m,
+                                     " m workspace"));
+  release();
+  ActionReport report;
+  report.sim_node = j;
+  const double started = sim_time_s_;
+
+  // Put the gripper on the node, then anchor the node.
+  placeGripper(start);
+  rope_->appendAnchor(j, gripper_.get(), false, 1.0);
+  grasped_sim_node_ = j;
+
+  const Eigen::Vector3d up = start + Eigen::Vector3d(0, 0, params_.grasp_height_m);
+  const Eigen::Vector3d over(target.x(), target.y(), up.z());
+  const Eigen::Vector3d down(target.x(), target.y(), start.z());
+  moveGripperTo(up, report);
+  moveGripperTo(over, report);
+  moveGripperTo(down, report);
+  release();
+  relaxBending();  // a rope keeps the shape it was put in: no spring back to the old one
+  const int before = static_cast<int>(std::lround(sim_time_s_ / params_.time_step_s));
+  report.settled = settle();
+  report.steps += static_cast<int>(std::lround(sim_time_s_ / params_.time_step_s)) - before;
+  checkStable();
+  report.simulated_s = sim_time_s_ - started;
+  return report;
+}
+
+void RopeWorld::moveGripperTo(const Eigen::Vector3d& target, ActionReport& report) {
+  const Eigen::Vector3d from = gripperPosition();
+  const double distance = (target - from).norm();
+  if (distance < 1e-9) return;
+  // A cosine speed profile: its peak, pi/2 times the mean, stays at max_speed_mps.
+  const double duration = M_PI / 2.0 * distance / params_.max_speed_mps;
+  const int steps = std::max(1, static_cast<int>(std::ceil(duration / params_.time_step_s)));
+  for (int k = 1; k <= steps; ++k) {
+    const double s = 0.5 - 0.5 * std::cos(M_PI * k / steps);
+    setGripperPosition(from + s * (target - from));
+    step();
+    ++report.steps;
+  }
+}
+
+void RopeWorld::setGripperPosition(const Eigen::Vector3d& tcp_m) {
+  btTransform pose;
+  pose.setIdentity();
+  pose.setOrigin(toBt(tcp_m));
+  gripper_motion_->setWorldTransform(pose);
+}
+
+Eigen::Vector3d RopeWorld::gripperPosition() const {
+  btTransform pose;
+  gripper_motion_->getWorldTransform(pose);
+  return toEigen(pose.getOrigin());
+}
+
+void RopeWorld::placeGripper(const Eigen::Vector3d& tcp_m) {
+  // Moves the body itself, not only its motion state, and without a jump in its velocity: the
+  // anchor's offset is taken from the body's pose when it is made.
+  btTransform pose;
+  pose.setIdentity();
+  pose.setOrigin(toBt(tcp_m));
+  gripper_motion_->setWorldTransform(pose);
+  gripper_->setWorldTransform(pose);
+  gripper_->setInterpolationWorldTransform(pose);
+  gripper_->setLinearVelocity(btVector3(0, 0, 0));
+}
+
+int RopeWorld::grasp(double capture_radius_m) {
+  release();
+  placeGripper(gripperPosition());
+  const btVector3 tcp = toBt(gripperPosition());
+  int best = -1;
+  double best_distance = capture_radius_m;
+  for (int j = 0; j < rope_->m_nodes.size(); ++j) {
+    const double d = (rope_->m_nodes[j].m_x - tcp).length();
+    if (d <= best_distance) {
+      best = j;
+      best_distance = d;
+    }
+  }
+  if (best < 0) return -1;
+  rope_->appendAnchor(best, gripper_.get(), false, 1.0);
+  grasped_sim_node_ = best;
+  return graspedNode();
+}
+
+void RopeWorld::release() {
+  // btSoftBody::removeAnchor removes only deformable-solver anchors (Bullet 3): remove the
+  // classic anchor by hand, and clear the node's "attached" flag, without which Bullet never
+  // lets it touch the table again.
+  if (grasped_sim_node_ >= 0) {
+    btSoftBody::Node* node = &rope_->m_nodes[grasped_sim_node_];
+    for (int a = rope_->m_anchors.size() - 1; a >= 0; --a)
+      if (rope_->m_anchors[a].m_node == node) rope_->m_anchors.removeAtIndex(a);
+    node->m_battach = 0;
+  }
+  grasped_sim_node_ = -1;
+}
+
+int RopeWorld::graspedNode() const {
+  if (grasped_sim_node_ < 0) return -1;
+  return static_cast<int>(std::lround(grasped_sim_node_ * 64.0 / (params_.num_nodes - 1)));
+}
+
+void RopeWorld::step() {
+  world_->stepSimulation(params_.time_step_s, 0);
+  sim_time_s_ += params_.time_step_s;
+  if (++steps_since_check_ >= kStabilityCheckEvery) {
+    steps_since_check_ = 0;
+    checkStable();
+  }
+}
+
+bool RopeWorld::settle() {
+  const int max_steps = static_cast<int>(std::ceil(params_.settle_timeout_s / params_.time_step_s));
+  for (int k = 0; k < max_steps; ++k) {
+    step();
+    if (k >= 2 && maxNodeSpeed() < params_.settle_speed_mps) return true;
+  }
+  return maxNodeSpeed() < params_.settle_speed_mps;
+}
+
+void RopeWorld::checkStable() const {
+  for (int j = 0; j < rope_->m_nodes.size(); ++j) {
+    const btVector3& x = rope_->m_nodes[j].m_x;
+    if (!std::isfinite(x.x()) || !std::isfinite(x.y()) || !std::isfinite(x.z()))
+      throw RopeInstabilityError(join("rope node ", j, " is at (", x.x(), ", ", x.y(), ", ",
+                                      x.z(), "): the simulation diverged"));
+    if (x.z() < -params_.radius_m)
+      throw RopeInstabilityError(join("rope node ", j, " is ", -x.z(),
+                                      " m under the table surface"));
+  }
+  const double length = currentLength();
+  if (length > params_.length_m * (1.0 + params_.max_stretch))
+    throw RopeInstabilityError(join("rope is stretched to ", length, " m, ",
+                                    100.0 * (length / params_.length_m - 1.0), " % over its ",
+                                    params_.length_m, " m (max_stretch ",
+                                    100.0 * params_.max_stretch, " %)"));
+}
+
+rope_common::RopePoints RopeWorld::state() const {
+  // Equal steps of rest arc length (the rope's material coordinate): point i is always the same
+  // piece of rope, so an action on point i moves that point, even when the rope is stretched by
+  // a fraction of a percent somewhere else (which would shift an equal-current-length resampling
+  // by millimetres).
+  const int n = params_.num_nodes;
+  rope_common::RopePoints points;
+  for (int i = 0; i < rope_common::kNumRopePoints; ++i) {
+    const double u = i * (n - 1) / 64.0;
+    const int j = std::min(static_cast<int>(u), n - 2);
+    const double t = u - j;
+    const btVector3 p = rope_->m_nodes[j].m_x * (1.0 - t) + rope_->m_nodes[j + 1].m_x * t;
+    points.row(i) << p.x(), p.y();
+  }
+  return points;
+}
+
+rope_common::Polyline RopeWorld::nodePositions() const {
+  rope_common::Polyline nodes(rope_->m_nodes.size(), 3);
+  for (int j = 0; j < rope_->m_nodes.size(); ++j) nodes.row(j) = toEigen(rope_->m_nodes[j].m_x);
+  return nodes;
+}
+
+double RopeWorld::currentLength() const { return rope_common::polylineLength(nodePositions()); }
+
+double RopeWorld::maxNodeSpeed() const {
+  double fastest = 0.0;
+  for (int j = 0; j < rope_->m_nodes.size(); ++j)
+    fastest = std::max(fastest, static_cast<double>(rope_->m_nodes[j].m_v.length()));
+  return fastest;
+}
+
+}  // namespace panda_bullet_sim
