@@ -23,23 +23,27 @@ catkin_package(
 
 include_directories(include)
 include_directories(SYSTEM ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIRS} ${BULLET_INCLUDE_DIRS}
-  ${OpenCV_INCLUDE_DIRS})
+  ${OpenCV_INCLUDE_DIRS} ${HDF5_INCLUDE_DIRS})
 
 # The ROS-free core: rope world, parameters (more to come: kinematics, renderer, datasets).
 add_library(${PROJECT_NAME}
   src/camera_renderer.cpp
+  src/dataset_generator.cpp
   src/panda_kinematics.cpp
   src/rope_params.cpp
   src/rope_world.cpp)
-target_link_libraries(${PROJECT_NAME} ${catkin_LIBRARIES} ${BULLET_LIBRARIES} ${OpenCV_LIBS} yaml-cpp)
+target_link_libraries(${PROJECT_NAME} ${catkin_LIBRARIES} ${BULLET_LIBRARIES} ${OpenCV_LIBS}
+  ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} yaml-cpp)
 add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
 
 add_executable(bench_sim src/tools/bench_sim.cpp)
 target_link_libraries(bench_sim ${PROJECT_NAME})
 add_executable(contact_sheet src/tools/contact_sheet.cpp)
 target_link_libraries(contact_sheet ${PROJECT_NAME})
+add_executable(generate_dataset src/tools/generate_dataset.cpp)
+target_link_libraries(generate_dataset ${PROJECT_NAME})
 
-install(TARGETS ${PROJECT_NAME} bench_sim contact_sheet
+install(TARGETS ${PROJECT_NAME} bench_sim contact_sheet generate_dataset
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
@@ -49,6 +53,10 @@ install(DIRECTORY config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_rope_params test/test_rope_params.cpp)
   target_link_libraries(test_rope_params ${PROJECT_NAME} gtest_main)
+  catkin_add_gtest(test_dataset_generator test/test_dataset_generator.cpp)
+  target_link_libraries(test_dataset_generator ${PROJECT_NAME} gtest_main)
+  catkin_add_gtest(test_camera_renderer test/test_camera_renderer.cpp)
+  target_link_libraries(test_camera_renderer ${PROJECT_NAME} gtest_main)
   catkin_add_gtest(test_panda_kinematics test/test_panda_kinematics.cpp)
   target_link_libraries(test_panda_kinematics ${PROJECT_NAME} gtest_main)
   catkin_add_gtest(test_rope_world test/test_rope_world.cpp)

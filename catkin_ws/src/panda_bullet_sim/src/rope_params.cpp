@@ -35,6 +35,7 @@ std::vector<Field> fields(RopeParams& p) {
       {"time_step_s", &p.time_step_s, nullptr, 1e-5, 0.02},
       {"grasp_height_m", &p.grasp_height_m, nullptr, 0.0, 0.5},
       {"max_speed_mps", &p.max_speed_mps, nullptr, 1e-3, 2.0},
+      {"dwell_s", &p.dwell_s, nullptr, 0.0, 5.0},
       {"max_displacement_m", &p.max_displacement_m, nullptr, 1e-3, 2.0},
       {"settle_speed_mps", &p.settle_speed_mps, nullptr, 1e-5, 1.0},
       {"settle_timeout_s", &p.settle_timeout_s, nullptr, 0.0, 60.0},

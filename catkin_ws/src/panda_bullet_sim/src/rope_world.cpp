@@ -236,6 +236,10 @@ ActionReport RopeWorld::applyAction(int node, const Eigen::Vector2d& displacemen
   moveGripperTo(up, report);
   moveGripperTo(over, report);
   moveGripperTo(down, report);
+  // Hold the node down a moment before letting go: the rope's tension relaxes against the
+  // gripper instead of pulling the released node back.
+  const int dwell = static_cast<int>(std::lround(params_.dwell_s / params_.time_step_s));
+  for (int k = 0; k < dwell; ++k, ++report.steps) step();
   release();
   relaxBending();  // a rope keeps the shape it was put in: no spring back to the old one
   const int before = static_cast<int>(std::lround(sim_time_s_ / params_.time_step_s));

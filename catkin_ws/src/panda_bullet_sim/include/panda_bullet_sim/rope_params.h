@@ -15,7 +15,7 @@ struct RopeParams {
   double mass_kg = 0.1;            ///< total mass, kilograms
   int num_nodes = 65;              ///< simulation nodes (>= 65; the state is always 65 points)
   double linear_stiffness = 1.0;   ///< Bullet kLST of the structural links, [0, 1]
-  double bending_stiffness = 0.02; ///< Bullet kLST of the links between nodes i and i+2, [0, 1]
+  double bending_stiffness = 0.06; ///< Bullet kLST of the links between nodes i and i+2, [0, 1]
   double damping = 0.05;           ///< Bullet kDP, [0, 1]
   /// Share of a sliding node's motion that its contact with the table removes in each solver
   /// iteration, [0, 1]: 0 is frictionless, 1 sticks (Bullet's kDF is 1 - friction).
@@ -29,8 +29,9 @@ struct RopeParams {
   double workspace_m = 1.0;        ///< side of the square workspace centred on the table origin
   double time_step_s = 1.0 / 240;  ///< physics step, seconds
   // Scripted action (grasp, lift, move, lower, release, settle)
-  double grasp_height_m = 0.03;      ///< lift of the grasped node above its resting height
+  double grasp_height_m = 0.02;      ///< lift of the grasped node above its resting height
   double max_speed_mps = 0.25;       ///< peak gripper speed on every leg, m/s
+  double dwell_s = 0.1;              ///< time the lowered node is held before release, seconds
   double max_displacement_m = 0.2;   ///< larger planar displacements are rejected, metres
   double settle_speed_mps = 0.01;    ///< settled when every node is slower than this, m/s
   double settle_timeout_s = 2.0;     ///< longest settling, seconds (then it stops settling)
