@@ -8,7 +8,8 @@ set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 add_compile_options(-Wall -Wextra)
 
-set(CATKIN_COMPONENTS roscpp actionlib rope_msgs rope_common sensor_msgs tf2_ros rosgraph_msgs)
+set(CATKIN_COMPONENTS roscpp roslib actionlib rope_msgs rope_common sensor_msgs tf2_ros rosgraph_msgs
+  visualization_msgs geometry_msgs)
 find_package(catkin REQUIRED COMPONENTS ${CATKIN_COMPONENTS})
 find_package(Bullet REQUIRED)
 find_package(Eigen3 REQUIRED)
@@ -29,6 +30,7 @@ include_directories(SYSTEM ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIRS} ${BULLE
 add_library(${PROJECT_NAME}
   src/camera_renderer.cpp
   src/dataset_generator.cpp
+  src/joint_trajectory.cpp
   src/panda_kinematics.cpp
   src/rope_params.cpp
   src/rope_world.cpp)
@@ -42,8 +44,11 @@ add_executable(contact_sheet src/tools/contact_sheet.cpp)
 target_link_libraries(contact_sheet ${PROJECT_NAME})
 add_executable(generate_dataset src/tools/generate_dataset.cpp)
 target_link_libraries(generate_dataset ${PROJECT_NAME})
+add_executable(sim_node src/nodes/sim_node.cpp)
+target_link_libraries(sim_node ${PROJECT_NAME} ${catkin_LIBRARIES})
+add_dependencies(sim_node ${catkin_EXPORTED_TARGETS})
 
-install(TARGETS ${PROJECT_NAME} bench_sim contact_sheet generate_dataset
+install(TARGETS ${PROJECT_NAME} bench_sim contact_sheet generate_dataset sim_node
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
@@ -51,10 +56,14 @@ install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_
 install(DIRECTORY config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)
+  find_package(rostest REQUIRED)
+  add_rostest(test/sim_node.test DEPENDENCIES sim_node)
   catkin_add_gtest(test_rope_params test/test_rope_params.cpp)
   target_link_libraries(test_rope_params ${PROJECT_NAME} gtest_main)
   catkin_add_gtest(test_dataset_generator test/test_dataset_generator.cpp)
   target_link_libraries(test_dataset_generator ${PROJECT_NAME} gtest_main)
+  catkin_add_gtest(test_joint_trajectory test/test_joint_trajectory.cpp)
+  target_link_libraries(test_joint_trajectory ${PROJECT_NAME} gtest_main)
   catkin_add_gtest(test_camera_renderer test/test_camera_renderer.cpp)
   target_link_libraries(test_camera_renderer ${PROJECT_NAME} gtest_main)
   catkin_add_gtest(test_panda_kinematics test/test_panda_kinematics.cpp)

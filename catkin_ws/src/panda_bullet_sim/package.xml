@@ -17,6 +17,9 @@
   <depend>sensor_msgs</depend>
   <depend>tf2_ros</depend>
   <depend>rosgraph_msgs</depend>
+  <depend>roslib</depend>
+  <depend>visualization_msgs</depend>
+  <depend>geometry_msgs</depend>
   <depend>bullet</depend>
   <depend>eigen</depend>
   <depend>libopencv-dev</depend>

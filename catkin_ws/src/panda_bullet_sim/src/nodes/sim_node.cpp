@@ -1,0 +1,404 @@
+// sim_node: the simulated Panda cell. Thin adapter over RopeWorld, PandaKinematics,
+// CameraRenderer and JointTrajectory: reads parameters, converts messages, runs the physics.
+#include <atomic>
+#include <chrono>
+#include <mutex>
+#include <random>
+#include <thread>
+
+#include <actionlib/server/simple_action_server.h>
+#include <geometry_msgs/TransformStamped.h>
+#include <ros/package.h>
+#include <ros/ros.h>
+#include <rosgraph_msgs/Clock.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
+#include <sensor_msgs/JointState.h>
+#include <sensor_msgs/image_encodings.h>
+#include <tf2_ros/static_transform_broadcaster.h>
+#include <tf2_ros/transform_broadcaster.h>
+#include <visualization_msgs/MarkerArray.h>
+
+#include "panda_bullet_sim/camera_renderer.h"
+#include "panda_bullet_sim/joint_trajectory.h"
+#include "panda_bullet_sim/rope_world.h"
+#include "panda_bullet_sim/sim_config.h"
+#include "rope_common/rope_msgs_conversions.h"
+#include "rope_msgs/FollowTrajectoryAction.h"
+#include "rope_msgs/Grasp.h"
+#include "rope_msgs/Release.h"
+#include "rope_msgs/ResetRope.h"
+
+namespace panda_bullet_sim {
+namespace {
+
+const char* const kJointNames[kPandaJoints] = {"panda_joint1", "panda_joint2", "panda_joint3",
+                                               "panda_joint4", "panda_joint5", "panda_joint6",
+                                               "panda_joint7"};
+
+template <typename T>
+T param(ros::NodeHandle& nh, const std::string& name, const T& fallback) {
+  T value;
+  if (nh.getParam(name, value)) {
+    ROS_INFO_STREAM("~" << name << " = " << value);
+    return value;
+  }
+  ROS_INFO_STREAM("~" << name << " = " << fallback << " (default)");
+  return fallback;
+}
+
+Eigen::Vector3d vectorParam(ros::NodeHandle& nh, const std::string& name, const Eigen::Vector3d& fallback) {
+  std::vector<double> v;
+  if (!nh.getParam(name, v)) {
+    ROS_INFO_STREAM("~" << name << " = [" << fallback.transpose() << "] (default)");
+    return fallback;
+  }
+  if (v.size() != 3) {
+    ROS_FATAL_STREAM("~" << name << " has " << v.size() << " values, expected 3");
+    throw std::invalid_argument(name);
+  }
+  return {v[0], v[1], v[2]};
+}
+
+geometry_msgs::TransformStamped toTransform(const Eigen::Isometry3d& pose, const std::string& parent,
+                                            const std::string& child, const ros::Time& stamp) {
+  geometry_msgs::TransformStamped t;
+  t.header.stamp = stamp;
+  t.header.frame_id = parent;
+  t.child_frame_id = child;
+  t.transform.translation.x = pose.translation().x();
+  t.transform.translation.y = pose.translation().y();
+  t.transform.translation.z = pose.translation().z();
+  const Eigen::Quaterniond q(pose.linear());
+  t.transform.rotation.x = q.x();
+  t.transform.rotation.y = q.y();
+  t.transform.rotation.z = q.z();
+  t.transform.rotation.w = q.w();
+  return t;
+}
+
+sensor_msgs::Image toImage(const cv::Mat& rgb, const ros::Time& stamp, const std::string& frame) {
+  sensor_msgs::Image image;
+  image.header.stamp = stamp;
+  image.header.frame_id = frame;
+  image.height = static_cast<std::uint32_t>(rgb.rows);
+  image.width = static_cast<std::uint32_t>(rgb.cols);
+  image.encoding = sensor_msgs::image_encodings::RGB8;
+  image.step = static_cast<std::uint32_t>(rgb.cols * 3);
+  image.data.assign(rgb.data, rgb.data + rgb.total() * 3);
+  return image;
+}
+
+class SimNode {
+ public:
+  SimNode(ros::NodeHandle& nh, ros::NodeHandle& pnh)
+      : nh_(nh), action_server_(nh, "panda/follow_trajectory", false) {
+    std::string params_file = param<std::string>(pnh, "rope_params",
+        ros::package::getPath("panda_bullet_sim") + "/config/rope.yaml");
+    std::vector<std::string> overrides;
+    pnh.getParam("rope_overrides", overrides);
+    RopeParams rope = loadRopeParams(params_file, overrides);
+    double workspace_m = 0.0;
+    if (nh.getParam("/workspace_m", workspace_m)) rope.workspace_m = workspace_m;
+    rope.validate();
+    ROS_INFO_STREAM("rope parameters:\n" << rope.toYaml());
+    seed_ = static_cast<unsigned>(param<int>(pnh, "seed", 0));
+    rate_hz_ = param<double>(pnh, "publish_rate_hz", 10.0);
+    real_time_factor_ = param<double>(pnh, "real_time_factor", 1.0);
+    capture_radius_m_ = param<double>(pnh, "grasp_capture_radius_m", 0.02);
+    publish_topdown_ = param<bool>(pnh, "publish_topdown", false);
+    nh.param("/use_sim_time", use_sim_time_, false);
+    if (!(rate_hz_ > 0.0)) throw std::invalid_argument("~publish_rate_hz must be positive");
+    if (!(real_time_factor_ >= 0.0)) throw std::invalid_argument("~real_time_factor must be >= 0");
+
+    Eigen::Isometry3d base = defaultBaseInTable();
+    base.translation() = vectorParam(pnh, "base_position_m", base.translation());
+    const double base_yaw = param<double>(pnh, "base_yaw_rad", 0.0);
+    base.linear() = Eigen::AngleAxisd(base_yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    PerspectiveCamera defaults = defaultPerspectiveCamera();
+    camera_ = PerspectiveCamera::lookingAt(
+        vectorParam(pnh, "camera_eye_m", defaults.pose_in_table.translation()),
+        vectorParam(pnh, "camera_target_m", Eigen::Vector3d::Zero()));
+    const std::string domain = param<std::string>(pnh, "domain", "plain");
+
+    world_ = std::make_unique<RopeWorld>(rope);
+    kinematics_ = PandaKinematics(base);
+    renderer_ = std::make_unique<CameraRenderer>(rope_common::TopDownCamera(rope.workspace_m),
+                                                 rope.radius_m, kinematics_);
+    std::mt19937_64 look_rng(seed_);
+    appearance_ = parseDomain(domain) == Domain::kReal ? Appearance::randomReal(look_rng, rope.workspace_m)
+                                                       : Appearance::plain();
+    appearance_.draw_arm = true;
+    q_ = PandaLimits::ready();
+    world_->setGripperPosition(kinematics_.tcpPoseInTable(q_).translation());
+    std::mt19937_64 rope_rng(seed_);
+    world_->resetRandom(rope_rng);
+
+    image_pub_ = nh.advertise<sensor_msgs::Image>("camera/image_raw", 2);
+    info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("camera/camera_info", 2);
+    topdown_pub_ = nh.advertise<sensor_msgs::Image>("camera/image_topdown", 2);
+    joints_pub_ = nh.advertise<sensor_msgs::JointState>("joint_states", 10);
+    state_pub_ = nh.advertise<rope_msgs::RopeState>("rope/state_true", 10);
+    markers_pub_ = nh.advertise<visualization_msgs::MarkerArray>("rope/markers", 2);
+    if (use_sim_time_) clock_pub_ = nh.advertise<rosgraph_msgs::Clock>("/clock", 10);
+    reset_srv_ = nh.advertiseService("sim/reset", &SimNode::onReset, this);
+    grasp_srv_ = nh.advertiseService("panda/gripper/grasp", &SimNode::onGrasp, this);
+    release_srv_ = nh.advertiseService("panda/gripper/release", &SimNode::onRelease, this);
+    action_server_.registerGoalCallback([this] { onGoal(); });
+    action_server_.registerPreemptCallback([this] { onPreempt(); });
+    action_server_.start();
+
+    static_tf_.sendTransform(toTransform(base, "table", "panda_link0", ros::Time(0)));
+    static_tf_.sendTransform(toTransform(camera_.pose_in_table, "table", "camera_optical", ros::Time(0)));
+  }
+
+  void run() {
+    const double dt = world_->params().time_step_s;
+    ros::Time sim_time(1.0);  // with /use_sim_time the clock starts at 1 s
+    double next_publish = 0.0;
+    auto wall_start = std::chrono::steady_clock::now();
+    double simulated = 0.0;
+    while (ros::ok()) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (trajectory_active_) {
+          const double t = simulated - trajectory_start_s_;
+          q_ = trajectory_.sample(trajectory_from_, t);
+          world_->setGripperPosition(kinematics_.tcpPoseInTable(q_).translation());
+          if (t >= trajectory_.duration()) finishTrajectory(true, 0, "");
+        }
+        try {
+          world_->step();
+        } catch (const RopeInstabilityError& error) {
+          ROS_ERROR_STREAM("simulation unstable: " << error.what() << "; resetting the rope");
+          if (trajectory_active_) finishTrajectory(false, -7, error.what());
+          std::mt19937_64 rng(++seed_);
+          world_->resetRandom(rng);
+        }
+        simulated += dt;
+      }
+      if (use_sim_time_) {
+        sim_time = ros::Time(1.0 + simulated);
+        rosgraph_msgs::Clock clock;
+        clock.clock = sim_time;
+        clock_pub_.publish(clock);
+      }
+      if (simulated >= next_publish) {
+        next_publish += 1.0 / rate_hz_;
+        publish(use_sim_time_ ? sim_time : ros::Time::now());
+      }
+      if (real_time_factor_ > 0.0) {
+        const auto due = wall_start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                          std::chrono::duration<double>(simulated / real_time_factor_));
+        std::this_thread::sleep_until(due);
+      }
+    }
+  }
+
+ private:
+  void publish(const ros::Time& stamp) {
+    rope_common::Polyline nodes;
+    rope_common::RopePoints state;
+    JointVector q;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      nodes = world_->nodePositions();
+      state = world_->state();
+      q = q_;
+    }
+    sensor_msgs::JointState joints;
+    joints.header.stamp = stamp;
+    for (int j = 0; j < kPandaJoints; ++j) {
+      joints.name.push_back(kJointNames[j]);
+      joints.position.push_back(q[j]);
+    }
+    joints_pub_.publish(joints);
+    tf_.sendTransform(toTransform(kinematics_.baseInTable().inverse() * kinematics_.tcpPoseInTable(q),
+                                  "panda_link0", "panda_tcp", stamp));
+    const rope_msgs::RopeState msg = rope_common::eigenToRopeState(state, stamp);
+    state_pub_.publish(msg);
+    if (markers_pub_.getNumSubscribers() > 0) publishMarkers(msg);
+    if (image_pub_.getNumSubscribers() > 0 || info_pub_.getNumSubscribers() > 0) {
+      const cv::Mat image = renderer_->renderPerspective(nodes, appearance_, q, camera_, noise_rng_);
+      image_pub_.publish(toImage(image, stamp, "camera_optical"));
+      info_pub_.publish(cameraInfo(stamp));
+    }
+    if (publish_topdown_ && topdown_pub_.getNumSubscribers() > 0)
+      topdown_pub_.publish(toImage(renderer_->renderTopDown(nodes, appearance_, q, noise_rng_), stamp, "table"));
+  }
+
+  void publishMarkers(const rope_msgs::RopeState& msg) {
+    visualization_msgs::MarkerArray markers;
+    visualization_msgs::Marker line;
+    line.header = msg.header;
+    line.ns = "state_true";
+    line.type = visualization_msgs::Marker::LINE_STRIP;
+    line.pose.orientation.w = 1.0;
+    line.scale.x = 2.0 * world_->params().radius_m;
+    line.color.g = 0.8F;
+    line.color.a = 1.0F;
+    line.points = msg.points;
+    markers.markers.push_back(line);
+    markers_pub_.publish(markers);
+  }
+
+  sensor_msgs::CameraInfo cameraInfo(const ros::Time& stamp) const {
+    sensor_msgs::CameraInfo info;
+    info.header.stamp = stamp;
+    info.header.frame_id = "camera_optical";
+    info.width = static_cast<std::uint32_t>(camera_.width);
+    info.height = static_cast<std::uint32_t>(camera_.height);
+    info.distortion_model = "plumb_bob";
+    info.D = {0, 0, 0, 0, 0};
+    info.K = {camera_.fx, 0, camera_.cx, 0, camera_.fy, camera_.cy, 0, 0, 1};
+    info.R = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    info.P = {camera_.fx, 0, camera_.cx, 0, 0, camera_.fy, camera_.cy, 0, 0, 0, 1, 0};
+    return info;
+  }
+
+  bool onReset(rope_msgs::ResetRope::Request& request, rope_msgs::ResetRope::Response& response) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    try {
+      if (request.state.points.empty()) {
+        std::mt19937_64 rng(request.seed);
+        world_->resetRandom(rng);
+      } else {
+        const rope_common::RopePoints points = rope_common::ropeStateToEigen(request.state, "ResetRope.state");
+        world_->reset(points);
+      }
+    } catch (const std::exception& error) {
+      response.success = false;
+      response.message = error.what();
+      ROS_ERROR_STREAM("/sim/reset refused: " << error.what());
+      return true;
+    }
+    response.success = true;
+    response.state = rope_common::eigenToRopeState(world_->state(), ros::Time::now());
+    return true;
+  }
+
+  bool onGrasp(rope_msgs::Grasp::Request&, rope_msgs::Grasp::Response& response) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const int node = world_->grasp(capture_radius_m_);
+    response.grasped_node = static_cast<std::int16_t>(node);
+    response.success = node >= 0;
+    if (node < 0) {
+      const Eigen::Vector3d tcp = world_->gripperPosition();
+      const double nearest = (world_->nodePositions().rowwise() - tcp.transpose()).rowwise().norm().minCoeff();
+      response.message = "no rope node between the fingers: the nearest is " + std::to_string(nearest) +
+                         " m from the TCP (capture radius " + std::to_string(capture_radius_m_) + " m)";
+      ROS_WARN_STREAM("grasp: " << response.message);
+    }
+    return true;
+  }
+
+  bool onRelease(rope_msgs::Release::Request&, rope_msgs::Release::Response& response) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    world_->release();
+    response.success = true;
+    return true;
+  }
+
+  void onGoal() {
+    const auto goal = action_server_.acceptNewGoal();
+    std::lock_guard<std::mutex> lock(mutex_);
+    const trajectory_msgs::JointTrajectory& msg = goal->trajectory;
+    // Map the message's joint order onto panda_joint1..7.
+    std::vector<int> index(kPandaJoints, -1);
+    for (std::size_t i = 0; i < msg.joint_names.size(); ++i)
+      for (int j = 0; j < kPandaJoints; ++j)
+        if (msg.joint_names[i] == kJointNames[j]) index[j] = static_cast<int>(i);
+    for (int j = 0; j < kPandaJoints; ++j) {
+      if (index[j] < 0 || msg.joint_names.size() != kPandaJoints)
+        return reject(-1, "joint_names must be panda_joint1..7 (got " + std::to_string(msg.joint_names.size()) +
+                              " names, " + kJointNames[j] + (index[j] < 0 ? " missing)" : ")"));
+    }
+    std::vector<TrajectoryPoint> points;
+    for (std::size_t p = 0; p < msg.points.size(); ++p) {
+      const auto& in = msg.points[p];
+      if (in.positions.size() != kPandaJoints)
+        return reject(-1, "point " + std::to_string(p) + " has " + std::to_string(in.positions.size()) +
+                              " positions, expected 7");
+      TrajectoryPoint point;
+      for (int j = 0; j < kPandaJoints; ++j) point.positions[j] = in.positions[index[j]];
+      if (in.velocities.size() == kPandaJoints)
+        for (int j = 0; j < kPandaJoints; ++j) point.velocities.push_back(in.velocities[index[j]]);
+      else if (!in.velocities.empty())
+        return reject(-1, "point " + std::to_string(p) + " has " + std::to_string(in.velocities.size()) +
+                              " velocities, expected 0 or 7");
+      point.time_from_start_s = in.time_from_start.toSec();
+      points.push_back(point);
+    }
+    JointTrajectory trajectory(points);
+    const TrajectoryCheck check = trajectory.check(q_);
+    if (!check.ok()) return reject(static_cast<int>(check.error), check.message);
+    trajectory_ = trajectory;
+    trajectory_from_ = q_;
+    trajectory_start_s_ = world_->simTime();
+    trajectory_active_ = true;
+  }
+
+  void onPreempt() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (trajectory_active_) finishTrajectory(false, -6, "preempted");
+  }
+
+  void reject(int code, const std::string& message) {
+    ROS_ERROR_STREAM("follow_trajectory rejected: " << message);
+    rope_msgs::FollowTrajectoryResult result;
+    result.error_code = code;
+    result.message = message;
+    action_server_.setAborted(result, message);
+  }
+
+  // Called with mutex_ held.
+  void finishTrajectory(bool success, int code, const std::string& message) {
+    trajectory_active_ = false;
+    rope_msgs::FollowTrajectoryResult result;
+    result.error_code = code;
+    result.message = message;
+    if (success) action_server_.setSucceeded(result);
+    else if (code == -6) action_server_.setPreempted(result, message);
+    else action_server_.setAborted(result, message);
+  }
+
+  ros::NodeHandle nh_;
+  actionlib::SimpleActionServer<rope_msgs::FollowTrajectoryAction> action_server_;
+  std::mutex mutex_;
+  std::unique_ptr<RopeWorld> world_;
+  PandaKinematics kinematics_;
+  std::unique_ptr<CameraRenderer> renderer_;
+  PerspectiveCamera camera_;
+  Appearance appearance_;
+  JointVector q_;
+  JointTrajectory trajectory_;
+  JointVector trajectory_from_;
+  double trajectory_start_s_ = 0.0;
+  bool trajectory_active_ = false;
+  unsigned seed_ = 0;
+  double rate_hz_ = 10.0, real_time_factor_ = 1.0, capture_radius_m_ = 0.02;
+  bool publish_topdown_ = false, use_sim_time_ = false;
+  std::mt19937_64 noise_rng_{7};
+  ros::Publisher image_pub_, info_pub_, topdown_pub_, joints_pub_, state_pub_, markers_pub_, clock_pub_;
+  ros::ServiceServer reset_srv_, grasp_srv_, release_srv_;
+  tf2_ros::TransformBroadcaster tf_;
+  tf2_ros::StaticTransformBroadcaster static_tf_;
+};
+
+}  // namespace
+}  // namespace panda_bullet_sim
+
+int main(int argc, char** argv) {
+  ros::init(argc, argv, "sim_node");
+  ros::NodeHandle nh, pnh("~");
+  try {
+    panda_bullet_sim::SimNode node(nh, pnh);
+    ros::AsyncSpinner spinner(2);
+    spinner.start();
+    node.run();
+  } catch (const std::exception& error) {
+    ROS_FATAL_STREAM("sim_node: " << error.what());
+    return 1;
+  }
+  return 0;
+}

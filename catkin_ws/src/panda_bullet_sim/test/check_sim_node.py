@@ -1,0 +1,161 @@
+#!/usr/bin/env python3
+"""rostest node for sim_node.test: services, topics and the trajectory action of sim_node."""
+
+import threading
+import time
+import unittest
+
+import actionlib
+import numpy as np
+import rospy
+import rostest
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
+from rope_msgs.msg import (
+    FollowTrajectoryAction,
+    FollowTrajectoryGoal,
+    FollowTrajectoryResult,
+    RopeState,
+)
+from rope_msgs.srv import Grasp, Release, ResetRope
+
+JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
+READY = [0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4]
+# Top-down TCP poses (yaw 0) for the default base at (-0.5, 0, 0), from PandaKinematics'
+# inverse kinematics: 0.1 m and 0.01 m above the table at (0.1, 0), and 0.01 m at (0.1, 0.03).
+ABOVE = [0.002227, 0.486393, -0.002234, -2.031055, 0.001787, 2.517446, 0.784200]
+DOWN = [0.006535, 0.686683, -0.006076, -1.983596, 0.008515, 2.670260, 0.779639]
+MOVED = [0.034837, 0.688195, 0.014094, -1.980570, -0.019616, 2.668643, 0.848574]
+
+
+def trajectory(*waypoints: tuple[list[float], float]) -> FollowTrajectoryGoal:
+    goal = FollowTrajectoryGoal()
+    goal.trajectory = JointTrajectory(joint_names=JOINTS)
+    for positions, t in waypoints:
+        goal.trajectory.points.append(
+            JointTrajectoryPoint(positions=positions, time_from_start=rospy.Duration(t)))
+    return goal
+
+
+class SimNodeTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls) -> None:
+        for name in ("/sim/reset", "/panda/gripper/grasp", "/panda/gripper/release"):
+            rospy.wait_for_service(name, timeout=60)
+        cls.reset = rospy.ServiceProxy("/sim/reset", ResetRope)
+        cls.grasp = rospy.ServiceProxy("/panda/gripper/grasp", Grasp)
+        cls.release = rospy.ServiceProxy("/panda/gripper/release", Release)
+        cls.arm = actionlib.SimpleActionClient("/panda/follow_trajectory", FollowTrajectoryAction)
+        assert cls.arm.wait_for_server(rospy.Duration(60)), "no /panda/follow_trajectory"
+        cls.lock = threading.Lock()
+        cls.latest = {}
+        for topic, kind in (("/rope/state_true", RopeState), ("/camera/image_raw", Image),
+                            ("/camera/camera_info", CameraInfo), ("/joint_states", JointState)):
+            rospy.Subscriber(topic, kind, cls.keep(topic))
+
+    @classmethod
+    def keep(cls, topic: str):
+        def callback(msg) -> None:
+            with cls.lock:
+                cls.latest[topic] = msg
+        return callback
+
+    def fresh(self, topic: str, timeout_s: float = 30.0):
+        """The first message on `topic` after now."""
+        with self.lock:
+            self.latest.pop(topic, None)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self.lock:
+                if topic in self.latest:
+                    return self.latest[topic]
+            time.sleep(0.02)
+        self.fail(f"nothing on {topic} within {timeout_s} s")
+
+    def run_trajectory(self, goal: FollowTrajectoryGoal) -> FollowTrajectoryResult:
+        self.arm.send_goal(goal)
+        self.assertTrue(self.arm.wait_for_result(rospy.Duration(60)), "no trajectory result")
+        return self.arm.get_result()
+
+    def straight_rope(self) -> np.ndarray:
+        """0.8 m along x through (0.1, 0), where the TCP comes down: node 32 lies under it."""
+        x = np.linspace(-0.3, 0.5, 65)
+        return np.stack([x, np.zeros(65)], axis=1)
+
+    def test_1_reset_and_the_topics(self) -> None:
+        answer = self.reset(state=numpy_to_rope_state(self.straight_rope()))
+        self.assertTrue(answer.success, answer.message)
+        reset_to = rope_state_to_numpy(answer.state)
+        np.testing.assert_allclose(reset_to, self.straight_rope(), atol=0.01)
+        state = rope_state_to_numpy(self.fresh("/rope/state_true"))
+        np.testing.assert_allclose(state, self.straight_rope(), atol=0.01)
+        image = self.fresh("/camera/image_raw")
+        self.assertEqual((image.width, image.height, image.encoding), (640, 480, "rgb8"))
+        info = self.fresh("/camera/camera_info")
+        self.assertEqual(info.header.frame_id, "camera_optical")
+        self.assertAlmostEqual(info.K[0], 525.0)
+        joints = self.fresh("/joint_states")
+        self.assertEqual(list(joints.name), JOINTS)
+
+    def test_2_grasp_move_release_moves_the_rope(self) -> None:
+        self.assertTrue(self.reset(state=numpy_to_rope_state(self.straight_rope())).success)
+        now = list(self.fresh("/joint_states").position)
+        result = self.run_trajectory(trajectory((now, 0.0), (ABOVE, 2.5), (DOWN, 3.5)))
+        self.assertEqual(result.error_code, FollowTrajectoryResult.SUCCESSFUL, result.message)
+        grasped = self.grasp(width_m=0.0, force_n=20.0)
+        self.assertTrue(grasped.success, grasped.message)
+        self.assertEqual(grasped.grasped_node, 32)  # the middle of the rope lies under the TCP
+        before = rope_state_to_numpy(self.fresh("/rope/state_true"))
+        result = self.run_trajectory(trajectory((DOWN, 0.0), (MOVED, 1.0)))
+        self.assertEqual(result.error_code, FollowTrajectoryResult.SUCCESSFUL, result.message)
+        self.assertTrue(self.release(width_m=0.08).success)
+        self.run_trajectory(trajectory((MOVED, 0.0), (ABOVE, 1.0)))
+        after = rope_state_to_numpy(self.fresh("/rope/state_true"))
+        moved = after[32] - before[32]
+        # Dragged 3 cm sideways along the table (no lift, no dwell, unlike RopeWorld's scripted
+        # action, whose 5 mm accuracy its gtest checks): the stretched rope pulls it back a little.
+        self.assertGreater(moved[1], 0.015)
+        self.assertLess(moved[1], 0.036)
+        # Two waypoints interpolated in joint space: the TCP's path bows off the straight line.
+        self.assertLess(abs(moved[0]), 0.015)
+        # The ends follow far less than the grasped node (friction holds them).
+        for end in (0, 64):
+            self.assertLess(np.linalg.norm(after[end] - before[end]), 0.5 * np.linalg.norm(moved))
+
+    def test_3_bad_requests_are_answered_and_the_node_keeps_serving(self) -> None:
+        short = numpy_to_rope_state(self.straight_rope())
+        short.points = short.points[:64]
+        answer = self.reset(state=short)
+        self.assertFalse(answer.success)
+        self.assertIn("ResetRope.state.points has 64 points, expected 65", answer.message)
+        far = numpy_to_rope_state(self.straight_rope() + np.array([0.6, 0.0]))
+        answer = self.reset(state=far)
+        self.assertFalse(answer.success)
+        self.assertIn("outside the 1 m workspace", answer.message)
+        now = list(self.fresh("/joint_states").position)
+        fast = list(now)
+        fast[0] += 1.0
+        result = self.run_trajectory(trajectory((now, 0.0), (fast, 0.1)))
+        self.assertEqual(result.error_code, FollowTrajectoryResult.VELOCITY_LIMIT)
+        self.assertIn("panda_joint1 at 10 rad/s", result.message)
+        beyond = list(now)
+        beyond[3] = 0.5
+        result = self.run_trajectory(trajectory((now, 0.0), (beyond, 20.0)))
+        self.assertEqual(result.error_code, FollowTrajectoryResult.POSITION_LIMIT)
+        self.assertIn("panda_joint4 is 0.5 rad", result.message)
+        wrong = trajectory((now, 0.0))
+        wrong.trajectory.joint_names = JOINTS[:6]
+        result = self.run_trajectory(wrong)
+        self.assertEqual(result.error_code, FollowTrajectoryResult.INVALID_JOINTS)
+        # Still serving.
+        answer = self.reset(seed=4)
+        self.assertTrue(answer.success, answer.message)
+        self.assertEqual(len(answer.state.points), 65)
+        self.fresh("/rope/state_true")
+
+
+if __name__ == "__main__":
+    rospy.init_node("check_sim_node")
+    rostest.rosrun("panda_bullet_sim", "sim_node", SimNodeTest)
