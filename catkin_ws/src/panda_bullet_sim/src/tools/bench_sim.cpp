@@ -1,5 +1,7 @@
-// bench_sim: simulated actions per second on one core, and wall milliseconds per action.
-//   rosrun panda_bullet_sim bench_sim [--actions N] [--seed S] [--params FILE] [--set k=v]... [--json]
+// bench_sim: simulated actions per second on one core, wall milliseconds per action, and
+// milliseconds per rendered frame for both cameras in both domains.
+//   rosrun panda_bullet_sim bench_sim [--actions N] [--frames F] [--seed S] [--params FILE]
+//       [--set k=v]... [--json]
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -8,7 +10,9 @@
 #include <string>
 #include <vector>
 
+#include "panda_bullet_sim/camera_renderer.h"
 #include "panda_bullet_sim/rope_world.h"
+#include "panda_bullet_sim/sim_config.h"
 
 namespace {
 
@@ -23,6 +27,7 @@ int usage(const char* error) {
 
 int main(int argc, char** argv) {
   int actions = 200;
+  int frames = 20;
   unsigned long seed = 0;
   bool json = false;
   std::string params_file;
@@ -31,6 +36,7 @@ int main(int argc, char** argv) {
     const std::string arg = argv[i];
     auto value = [&]() -> std::string { return i + 1 < argc ? argv[++i] : ""; };
     if (arg == "--actions") actions = std::atoi(value().c_str());
+    else if (arg == "--frames") frames = std::atoi(value().c_str());
     else if (arg == "--seed") seed = std::stoul(value());
     else if (arg == "--params") params_file = value();
     else if (arg == "--set") overrides.push_back(value());
@@ -38,6 +44,7 @@ int main(int argc, char** argv) {
     else return usage(("unknown argument " + arg).c_str());
   }
   if (actions < 1) return usage("--actions must be at least 1");
+  if (frames < 1) return usage("--frames must be at least 1");
   try {
     const auto params = panda_bullet_sim::loadRopeParams(params_file, overrides);
     std::mt19937_64 rng(seed);
@@ -63,20 +70,46 @@ int main(int argc, char** argv) {
     const double wall_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const double per_s = actions / wall_s;
+
+    // Rendering: the current rope, the arm drawn, each camera and domain `frames` times.
+    const panda_bullet_sim::PandaKinematics kinematics(panda_bullet_sim::defaultBaseInTable());
+    const panda_bullet_sim::CameraRenderer renderer(rope_common::TopDownCamera(params.workspace_m),
+                                                    params.radius_m, kinematics);
+    const auto camera = panda_bullet_sim::defaultPerspectiveCamera();
+    const auto nodes = world.nodePositions();
+    const auto q = panda_bullet_sim::PandaLimits::ready();
+    double ms[2][2];  // [topdown, perspective][plain, real]
+    for (int domain = 0; domain < 2; ++domain) {
+      panda_bullet_sim::Appearance look = domain == 0 ? panda_bullet_sim::Appearance::plain()
+                                                      : panda_bullet_sim::Appearance::randomReal(rng, params.workspace_m);
+      look.draw_arm = true;
+      for (int view = 0; view < 2; ++view) {
+        const auto t0 = std::chrono::steady_clock::now();
+        for (int f = 0; f < frames; ++f) {
+          if (view == 0) renderer.renderTopDown(nodes, look, q, rng);
+          else renderer.renderPerspective(nodes, look, q, camera, rng);
+        }
+        ms[view][domain] = 1000.0 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / frames;
+      }
+    }
     if (json) {
       std::printf(
           "{\"actions\": %d, \"wall_s\": %.4f, \"actions_per_s\": %.2f, \"ms_per_action\": %.3f, "
           "\"sim_s_per_action\": %.4f, \"steps_per_action\": %.1f, \"settled_fraction\": %.3f, "
-          "\"us_per_step\": %.2f, \"num_nodes\": %d}\n",
+          "\"us_per_step\": %.2f, \"num_nodes\": %d, \"ms_per_frame_topdown_plain\": %.2f, "
+          "\"ms_per_frame_topdown_real\": %.2f, \"ms_per_frame_perspective_plain\": %.2f, "
+          "\"ms_per_frame_perspective_real\": %.2f}\n",
           actions, wall_s, per_s, 1000.0 * wall_s / actions, sim_s / actions,
           static_cast<double>(steps) / actions, static_cast<double>(settled) / actions,
-          1e6 * wall_s / steps, params.num_nodes);
+          1e6 * wall_s / steps, params.num_nodes, ms[0][0], ms[0][1], ms[1][0], ms[1][1]);
     } else {
       std::printf("%d actions in %.2f s: %.1f actions/s, %.2f ms per action\n", actions, wall_s,
                   per_s, 1000.0 * wall_s / actions);
       std::printf("%.3f simulated s and %.0f steps per action (%.1f us per step), %.0f %% settled\n",
                   sim_s / actions, static_cast<double>(steps) / actions, 1e6 * wall_s / steps,
                   100.0 * settled / actions);
+      std::printf("ms per frame: top-down 224 x 224 %.2f (plain) %.2f (real); perspective 640 x 480 "
+                  "%.2f (plain) %.2f (real)\n", ms[0][0], ms[0][1], ms[1][0], ms[1][1]);
     }
   } catch (const std::exception& error) {
     std::cerr << "bench_sim: " << error.what() << "\n";
