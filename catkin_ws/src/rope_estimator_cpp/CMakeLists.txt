@@ -13,7 +13,31 @@ find_package(catkin REQUIRED COMPONENTS ${CATKIN_COMPONENTS})
 find_package(Eigen3 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
 
-catkin_package(CATKIN_DEPENDS ${CATKIN_COMPONENTS})
+catkin_package(
+  INCLUDE_DIRS include
+  LIBRARIES ${PROJECT_NAME}
+  CATKIN_DEPENDS ${CATKIN_COMPONENTS})
 
-# Not written yet: the image loss, the refiner, rectification and their nodes
-# (see README.md).
+include_directories(include)
+include_directories(SYSTEM ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIRS} ${OpenCV_INCLUDE_DIRS})
+
+# The ROS-free core: renderer, colour model, image loss, regulariser, refiner.
+add_library(${PROJECT_NAME}
+  src/chain_regularizer.cpp
+  src/color_model.cpp
+  src/image_loss.cpp
+  src/rope_refiner.cpp
+  src/rope_renderer.cpp)
+target_link_libraries(${PROJECT_NAME} ${OpenCV_LIBS})
+
+install(TARGETS ${PROJECT_NAME}
+  ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
+
+if(CATKIN_ENABLE_TESTING)
+  foreach(name rope_renderer color_model image_loss chain_regularizer rope_refiner)
+    catkin_add_gtest(test_${name} test/test_${name}.cpp)
+    target_link_libraries(test_${name} ${PROJECT_NAME} gtest_main)
+  endforeach()
+endif()

@@ -1,0 +1,52 @@
+#include "rope_estimator_cpp/chain_regularizer.h"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace rope_estimator_cpp {
+
+ChainRegularizer::ChainRegularizer(const ChainRegularizerOptions& options) : options_(options) {}
+
+double ChainRegularizer::evaluate(const PixelPoints& points, PixelPoints* gradient) const {
+  double r = 0.0;
+  const Eigen::Index n = points.rows();
+  const Eigen::Index segments = n - 1;
+  Eigen::VectorXd lengths(segments);
+  for (Eigen::Index j = 0; j < segments; ++j) lengths[j] = (points.row(j + 1) - points.row(j)).norm();
+  const double mean = lengths.mean();
+  if (!(mean > 0.0))
+    throw std::invalid_argument("rope has zero length: all its points coincide");
+  // r_j = l_j / mean - 1 sums to 0, so dR/dl_k = (2 w / mean) (r_k - sum_j r_j^2 / segments).
+  const Eigen::VectorXd rel = lengths.array() / mean - 1.0;
+  const double sum_sq = rel.squaredNorm();
+  r += options_.length_weight * sum_sq;
+  for (Eigen::Index j = 0; j < segments; ++j) {
+    if (lengths[j] <= 0.0) continue;
+    const double dr_dl = 2.0 * options_.length_weight / mean * (rel[j] - sum_sq / segments);
+    const Eigen::RowVector2d g = dr_dl * (points.row(j + 1) - points.row(j)) / lengths[j];
+    gradient->row(j + 1) += g;
+    gradient->row(j) -= g;
+  }
+  const double c_max = std::cos(options_.max_bend_rad);
+  for (Eigen::Index i = 1; i + 1 < n; ++i) {
+    const Eigen::RowVector2d e1 = points.row(i) - points.row(i - 1);
+    const Eigen::RowVector2d e2 = points.row(i + 1) - points.row(i);
+    const double n1 = e1.norm(), n2 = e2.norm();
+    if (n1 <= 0.0 || n2 <= 0.0) continue;
+    const double c = e1.dot(e2) / (n1 * n2);
+    const double excess = c_max - c;
+    if (excess <= 0.0) continue;
+    r += options_.bending_weight * excess * excess;
+    // dR/dc = -2 w excess; dc/de1 = e2 / (n1 n2) - c e1 / n1^2, dc/de2 likewise.
+    const double f = -2.0 * options_.bending_weight * excess;
+    const Eigen::RowVector2d dc_de1 = e2 / (n1 * n2) - c * e1 / (n1 * n1);
+    const Eigen::RowVector2d dc_de2 = e1 / (n1 * n2) - c * e2 / (n2 * n2);
+    gradient->row(i - 1) -= f * dc_de1;
+    gradient->row(i) += f * (dc_de1 - dc_de2);
+    gradient->row(i + 1) += f * dc_de2;
+  }
+  return r;
+}
+
+}  // namespace rope_estimator_cpp

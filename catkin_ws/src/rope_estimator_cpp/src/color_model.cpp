@@ -1,0 +1,46 @@
+#include "rope_estimator_cpp/color_model.h"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include <Eigen/Dense>
+
+namespace rope_estimator_cpp {
+
+void TwoClusterColorModel::fit(const Eigen::Matrix<double, 3, Eigen::Dynamic>& colors,
+                               const Eigen::VectorXd& rope_weight) {
+  if (colors.cols() != rope_weight.size())
+    throw std::invalid_argument("colour model: " + std::to_string(colors.cols()) + " colours but " +
+                                std::to_string(rope_weight.size()) + " weights");
+  const double total = static_cast<double>(colors.cols());
+  for (int k = 0; k < 2; ++k) {
+    const Eigen::VectorXd w = k == 0 ? rope_weight : (1.0 - rope_weight.array()).matrix();
+    const double mass = w.sum();
+    if (!(mass > 1e-9))
+      throw std::invalid_argument(std::string("colour model: the ") + (k == 0 ? "rope" : "background") +
+                                  " cluster has no weight (is the rope inside the image?)");
+    ColorGaussian& c = clusters_[k];
+    c.weight = mass / total;
+    c.mean = colors * w / mass;
+    const Eigen::Matrix<double, 3, Eigen::Dynamic> centred = colors.colwise() - c.mean;
+    const Eigen::Matrix<double, 3, Eigen::Dynamic> weighted =
+        (centred.array().rowwise() * w.transpose().array()).matrix();
+    c.covariance = (weighted * centred.transpose()) / mass;
+    c.covariance.diagonal().array() += kCovarianceFloor;
+    inverse_[k] = c.covariance.inverse();
+    log_normalizer_[k] = std::log(c.weight) - 0.5 * std::log((2.0 * M_PI * c.covariance).determinant());
+  }
+}
+
+double TwoClusterColorModel::ropeResponsibility(const Eigen::Vector3d& color) const {
+  double log_density[2];
+  for (int k = 0; k < 2; ++k) {
+    const Eigen::Vector3d d = color - clusters_[k].mean;
+    log_density[k] = log_normalizer_[k] - 0.5 * d.dot(inverse_[k] * d);
+  }
+  // alpha_1 N_1 / (alpha_1 N_1 + alpha_2 N_2) = 1 / (1 + exp(l_2 - l_1)), stable for large gaps.
+  return 1.0 / (1.0 + std::exp(log_density[1] - log_density[0]));
+}
+
+}  // namespace rope_estimator_cpp

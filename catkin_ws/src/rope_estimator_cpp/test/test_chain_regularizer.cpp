@@ -1,0 +1,44 @@
+// Tests of rope_estimator_cpp/chain_regularizer.h: zero where it should be, finite differences.
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "rope_estimator_cpp/chain_regularizer.h"
+
+namespace rope_estimator_cpp {
+namespace {
+
+TEST(ChainRegularizerTest, ZeroForAnEvenGentleChain) {
+  PixelPoints p(10, 2);
+  for (int i = 0; i < 10; ++i) p.row(i) << 3.0 * i, 0.0;
+  const ChainRegularizer r;
+  PixelPoints g = PixelPoints::Zero(10, 2);
+  EXPECT_NEAR(r.evaluate(p, &g), 0.0, 1e-12);
+  EXPECT_NEAR(g.norm(), 0.0, 1e-12);
+}
+
+TEST(ChainRegularizerTest, PenalisesStretchAndSharpBendsWithTheRightGradient) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> jitter(-2.0, 2.0);
+  PixelPoints p(12, 2);
+  for (int i = 0; i < 12; ++i) p.row(i) << 3.0 * i + jitter(rng), jitter(rng);
+  const ChainRegularizer r;
+  PixelPoints g = PixelPoints::Zero(12, 2);
+  const double value = r.evaluate(p, &g);
+  EXPECT_GT(value, 0.0);
+  const double h = 1e-6;
+  for (int i = 0; i < 12; ++i) {
+    for (int c = 0; c < 2; ++c) {
+      PixelPoints plus = p, minus = p, unused = PixelPoints::Zero(12, 2);
+      plus(i, c) += h;
+      minus(i, c) -= h;
+      const double numeric = (r.evaluate(plus, &unused) - r.evaluate(minus, &unused)) / (2 * h);
+      EXPECT_NEAR(g(i, c), numeric, 1e-5 * std::max(1.0, std::abs(numeric))) << i << "," << c;
+    }
+  }
+  PixelPoints same = PixelPoints::Zero(4, 2), unused = PixelPoints::Zero(4, 2);
+  EXPECT_THROW(r.evaluate(same, &unused), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace rope_estimator_cpp

@@ -1,0 +1,72 @@
+// Tests of rope_estimator_cpp/rope_refiner.h on synthetic images.
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "rope_estimator_cpp/rope_refiner.h"
+#include "synthetic_rope.h"
+
+namespace rope_estimator_cpp {
+namespace {
+
+double meanError(const PixelPoints& a, const PixelPoints& b) { return (a - b).rowwise().norm().mean(); }
+
+// Mean distance from each point of `a` to the polyline `b` (how far off the rope, not along it).
+double meanDistanceToPolyline(const PixelPoints& a, const PixelPoints& b) {
+  double sum = 0.0;
+  for (Eigen::Index i = 0; i < a.rows(); ++i) {
+    double best = INFINITY;
+    for (Eigen::Index j = 0; j + 1 < b.rows(); ++j) {
+      const Eigen::RowVector2d e = b.row(j + 1) - b.row(j);
+      const double t = std::clamp((a.row(i) - b.row(j)).dot(e) / e.squaredNorm(), 0.0, 1.0);
+      best = std::min(best, (a.row(i) - (b.row(j) + t * e)).norm());
+    }
+    sum += best;
+  }
+  return sum / a.rows();
+}
+
+TEST(RopeRefinerTest, PullsAnOffsetEstimateOntoTheRope) {
+  const PixelPoints truth = wavyRope(224);
+  const cv::Mat image = drawRope(truth, 224, cv::Scalar(220, 30, 30), cv::Scalar(250, 250, 250));
+  PixelPoints initial = truth;
+  std::mt19937_64 rng(6);
+  std::uniform_real_distribution<double> jitter(-1.0, 1.0);
+  for (int i = 0; i < 65; ++i) initial.row(i) += Eigen::RowVector2d(2.5 + jitter(rng), -2.5 + jitter(rng));
+  const RopeRefiner refiner;
+  const RopeRefinerResult result = refiner.refine(image, initial);
+  EXPECT_GT(meanError(initial, truth), 3.0);
+  std::cerr << "initially " << meanError(initial, truth) << " px, off the rope "
+            << meanDistanceToPolyline(initial, truth) << " px\n";
+  std::cerr << "mean error " << meanError(result.points, truth) << " px, off the rope "
+            << meanDistanceToPolyline(result.points, truth) << " px, ends "
+            << (result.points.row(0) - truth.row(0)).norm() << " "
+            << (result.points.row(64) - truth.row(64)).norm() << ", " << result.iterations << " iterations\n";
+  // Across the rope the image decides (sub-pixel on a 4 px wide rope); along it only the ends and
+  // the equal spacing do, so the per-point error falls less.
+  EXPECT_LT(meanDistanceToPolyline(result.points, truth), 1.0);
+  EXPECT_LT(meanDistanceToPolyline(result.points, truth), 0.5 * meanDistanceToPolyline(initial, truth));
+  EXPECT_LT(meanError(result.points, truth), 0.75 * meanError(initial, truth));
+  EXPECT_LT((result.points.row(0) - truth.row(0)).norm(), 2.0);
+  EXPECT_LT((result.points.row(64) - truth.row(64)).norm(), 2.0);
+  EXPECT_LT(result.loss.back(), result.loss.front());
+  ASSERT_EQ(result.confidence.size(), 65);
+  EXPECT_GT(result.confidence.mean(), 0.5);
+}
+
+TEST(RopeRefinerTest, HoldsAnOccludedStretchWhereItWas) {
+  const PixelPoints truth = wavyRope(224);
+  cv::Mat image = drawRope(truth, 224, cv::Scalar(220, 30, 30), cv::Scalar(250, 250, 250));
+  cv::rectangle(image, cv::Point(static_cast<int>(truth(28, 0)), 0), cv::Point(static_cast<int>(truth(36, 0)), 223),
+                cv::Scalar(250, 250, 250), cv::FILLED);
+  const RopeRefinerResult result = RopeRefiner().refine(image, truth);
+  // Started on the truth: the hidden points stay (the regulariser holds them), none is pushed off.
+  for (int i = 30; i <= 34; ++i) EXPECT_LT((result.points.row(i) - truth.row(i)).norm(), 1.5) << i;
+  EXPECT_LT(result.confidence.segment(30, 5).mean(), 0.5);  // and they are marked as unseen
+}
+
+}  // namespace
+}  // namespace rope_estimator_cpp
