@@ -26,13 +26,18 @@ add_library(${PROJECT_NAME}
   src/chain_regularizer.cpp
   src/color_model.cpp
   src/image_loss.cpp
+  src/loss_cases.cpp
   src/rope_refiner.cpp
   src/rope_renderer.cpp)
 target_link_libraries(${PROJECT_NAME} ${OpenCV_LIBS})
 
-install(TARGETS ${PROJECT_NAME}
+add_executable(image_loss_cases src/tools/image_loss_cases.cpp)
+target_link_libraries(image_loss_cases ${PROJECT_NAME})
+
+install(TARGETS ${PROJECT_NAME} image_loss_cases
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
-  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)
@@ -40,4 +45,9 @@ if(CATKIN_ENABLE_TESTING)
     catkin_add_gtest(test_${name} test/test_${name}.cpp)
     target_link_libraries(test_${name} ${PROJECT_NAME} gtest_main)
   endforeach()
+  # The vectors shared with the torch twin (made by rope_learning_py's make_image_loss_vectors).
+  catkin_add_gtest(test_loss_cases test/test_loss_cases.cpp)
+  target_link_libraries(test_loss_cases ${PROJECT_NAME} gtest_main)
+  target_compile_definitions(test_loss_cases PRIVATE
+    LOSS_CASES_JSON="${CMAKE_CURRENT_SOURCE_DIR}/../../../tests/data/image_loss_vectors/cases.json")
 endif()

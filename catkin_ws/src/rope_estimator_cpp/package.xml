@@ -19,6 +19,7 @@
   <depend>tf2_ros</depend>
   <depend>eigen</depend>
   <depend>libopencv-dev</depend>
+  <depend>nlohmann-json3-dev</depend>
   <test_depend>gtest</test_depend>
   <test_depend>rostest</test_depend>
 </package>

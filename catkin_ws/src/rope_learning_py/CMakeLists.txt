@@ -3,7 +3,9 @@ project(rope_learning_py)
 
 find_package(catkin REQUIRED COMPONENTS rospy rope_msgs rope_common sensor_msgs cv_bridge)
 
+catkin_python_setup()
+
 catkin_package(CATKIN_DEPENDS rospy rope_msgs rope_common sensor_msgs cv_bridge)
 
-# Not written yet: the importable rope_learning library (perception, image loss in torch,
-# finetuning, dynamics), its CLIs and nodes (see README.md).
+# The importable rope_learning library (src/rope_learning); its tests are pytest suites in test/
+# that scripts/test runs.

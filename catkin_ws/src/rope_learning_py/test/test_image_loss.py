@@ -1,0 +1,117 @@
+"""Tests of rope_learning.image_loss: the windowed form equals the dense form, finite differences,
+the occlusion clipping, bad input. (The comparison with the C++ loss is in
+tests/test_image_loss_twins.py.)"""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from rope_learning.image_loss import ImageLossOptions, image_loss, image_loss_dense, last_models
+
+
+def wavy_rope(size: int, phase: float = 0.0) -> np.ndarray:
+    s = np.linspace(0, 1, 2000)
+    dense = np.stack(
+        [0.15 * size + 0.7 * size * s, 0.5 * size + 0.12 * size * np.sin(2 * np.pi * s + phase)], 1
+    )
+    arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    target = np.linspace(0, arc[-1], 65)
+    return np.stack([np.interp(target, arc, dense[:, 0]), np.interp(target, arc, dense[:, 1])], 1)
+
+
+def draw(
+    points: np.ndarray,
+    size: int,
+    rope=(0.86, 0.12, 0.12),
+    background=(0.98, 0.98, 0.98),
+    width_px: float = 2.0,
+) -> np.ndarray:
+    """A rope as a soft stroke: pixels within width_px of the polyline take the rope colour."""
+    v, u = np.mgrid[0:size, 0:size]
+    pix = np.stack([u, v], -1).reshape(-1, 1, 2).astype(float)
+    a, b = points[None, :-1], points[None, 1:]
+    e = b - a
+    t = np.clip(((pix - a) * e).sum(-1) / (e * e).sum(-1), 0, 1)
+    d = np.linalg.norm(pix - (a + t[..., None] * e), axis=-1).min(1).reshape(size, size)
+    alpha = np.clip(width_px - d + 0.5, 0, 1)[..., None]
+    return alpha * np.array(rope) + (1 - alpha) * np.array(background)
+
+
+@pytest.fixture
+def case():
+    rng = np.random.default_rng(0)
+    truth = wavy_rope(64)
+    image = draw(truth, 64) + rng.uniform(0, 0.05, (64, 64, 3))
+    points = truth + rng.uniform(-1.5, 1.5, truth.shape)
+    return torch.from_numpy(image)[None], torch.from_numpy(points)[None]
+
+
+@pytest.mark.parametrize("kind", ["gmm", "l2"])
+@pytest.mark.parametrize("clip", [False, True])
+def test_windowed_equals_dense_in_value_and_gradient(case, kind, clip):
+    images, points = case
+    options = ImageLossOptions(kind=kind, sigma_px=2.5, clip_occlusion=clip)
+    p1 = points.clone().requires_grad_(True)
+    p2 = points.clone().requires_grad_(True)
+    l1 = image_loss(images, p1, options)
+    l2 = image_loss_dense(images, p2, options)
+    l1.sum().backward()
+    l2.sum().backward()
+    assert l1.item() == pytest.approx(l2.item(), rel=1e-10)
+    np.testing.assert_allclose(p1.grad.numpy(), p2.grad.numpy(), rtol=1e-8, atol=1e-10)
+
+
+@pytest.mark.parametrize("kind", ["gmm", "l2"])
+def test_gradient_matches_finite_differences_with_the_colour_model_held(case, kind):
+    images, points = case
+    options = ImageLossOptions(kind=kind, sigma_px=2.5, clip_occlusion=False)
+    p = points.clone().requires_grad_(True)
+    image_loss(images, p, options).sum().backward()
+    models = last_models()
+    h = 1e-5
+    for i in (0, 7, 32, 64):
+        for c in (0, 1):
+            plus, minus = points.clone(), points.clone()
+            plus[0, i, c] += h
+            minus[0, i, c] -= h
+            numeric = (
+                image_loss(images, plus, options, models)
+                - image_loss(images, minus, options, models)
+            ).item() / (2 * h)
+            assert p.grad[0, i, c].item() == pytest.approx(numeric, rel=1e-4, abs=1e-6)
+
+
+def test_batch_of_images_is_the_images_one_by_one(case):
+    images, points = case
+    flipped = torch.flip(images, dims=[2])
+    other = points.clone()
+    other[..., 0] = 63 - other[..., 0]
+    batch = image_loss(torch.cat([images, flipped]), torch.cat([points, other]))
+    assert batch[0].item() == pytest.approx(image_loss(images, points).item(), rel=1e-12)
+    assert batch[1].item() == pytest.approx(image_loss(flipped, other).item(), rel=1e-12)
+
+
+def test_occluded_pixels_exert_no_force_when_clipped():
+    truth = wavy_rope(96)
+    image = draw(truth, 96)
+    u0, u1 = int(truth[20, 0]), int(truth[40, 0])
+    image[:, u0 : u1 + 1] = 0.98  # a white occluder over points 20..40
+    images, points = torch.from_numpy(image)[None], torch.from_numpy(truth)[None]
+    forces = []
+    for clip in (True, False):
+        p = points.clone().requires_grad_(True)
+        image_loss(images, p, ImageLossOptions(clip_occlusion=clip)).sum().backward()
+        forces.append(p.grad[0, 24:37].norm().item())
+    assert forces[0] < 1e-9
+    assert forces[1] > 1.0
+
+
+def test_bad_input_is_rejected():
+    with pytest.raises(ValueError, match="expected \\(B, H, W, 3\\)"):
+        image_loss(torch.zeros(1, 8, 8), torch.zeros(1, 65, 2))
+    with pytest.raises(ValueError, match="NaN or Inf"):
+        image_loss(torch.zeros(1, 8, 8, 3), torch.full((1, 65, 2), math.nan))
+    with pytest.raises(ValueError, match="kind is 'l1'"):
+        ImageLossOptions(kind="l1")
