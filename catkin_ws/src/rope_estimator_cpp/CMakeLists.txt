@@ -31,10 +31,12 @@ add_library(${PROJECT_NAME}
   src/rope_renderer.cpp)
 target_link_libraries(${PROJECT_NAME} ${OpenCV_LIBS})
 
-add_executable(image_loss_cases src/tools/image_loss_cases.cpp)
-target_link_libraries(image_loss_cases ${PROJECT_NAME})
+foreach(tool image_loss_cases refine_image)
+  add_executable(${tool} src/tools/${tool}.cpp)
+  target_link_libraries(${tool} ${PROJECT_NAME} ${catkin_LIBRARIES})
+endforeach()
 
-install(TARGETS ${PROJECT_NAME} image_loss_cases
+install(TARGETS ${PROJECT_NAME} image_loss_cases refine_image
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

@@ -1,0 +1,110 @@
+// refine_image: refines a rope estimate against one image file with the self-supervised loss.
+//   rosrun rope_estimator_cpp refine_image --image IMG --init INIT.json --out OUT.json
+//       [--loss gmm|l2] [--iterations N] [--sigma PX] [--no-clip]
+// INIT.json: {"points_px": [[x, y], ...]}, two or more ordered points in the image's pixels,
+// resampled to 65 points along their polyline. OUT.json: {"points_px": 65 points, "loss": [per
+// iteration], "image_loss": [...], "iterations": n, "wall_ms": ..., "confidence": [65]}.
+#include <chrono>
+#include <fstream>
+#include <iostream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "rope_common/rope_geometry.h"
+#include "rope_estimator_cpp/rope_refiner.h"
+
+namespace {
+
+int fail(const std::string& message, int code = 1) {
+  std::cerr << "refine_image: " << message << "\n";
+  return code;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string image_path, init_path, out_path, loss = "gmm";
+  rope_estimator_cpp::RopeRefinerOptions options;
+  try {
+    for (int i = 1; i < argc; ++i) {
+      const std::string arg = argv[i];
+      auto value = [&]() -> std::string {
+        if (i + 1 >= argc) throw std::invalid_argument(arg + " needs a value");
+        return argv[++i];
+      };
+      if (arg == "--image") image_path = value();
+      else if (arg == "--init") init_path = value();
+      else if (arg == "--out") out_path = value();
+      else if (arg == "--loss") loss = value();
+      else if (arg == "--iterations") options.max_iterations = std::stoi(value());
+      else if (arg == "--sigma") options.loss.sigma_px = std::stod(value());
+      else if (arg == "--no-clip") options.loss.clip_occlusion = false;
+      else throw std::invalid_argument("unknown argument " + arg);
+    }
+    if (image_path.empty() || init_path.empty() || out_path.empty())
+      throw std::invalid_argument("--image, --init and --out are required");
+    if (loss != "gmm" && loss != "l2") throw std::invalid_argument("--loss is '" + loss + "', expected gmm or l2");
+    if (options.max_iterations < 1) throw std::invalid_argument("--iterations must be at least 1");
+    if (!(options.loss.sigma_px > 0)) throw std::invalid_argument("--sigma must be positive");
+  } catch (const std::exception& error) {
+    return fail(std::string(error.what()) +
+                    "\nusage: refine_image --image IMG --init INIT.json --out OUT.json [--loss gmm|l2] "
+                    "[--iterations N] [--sigma PX] [--no-clip]",
+                2);
+  }
+  options.loss.kind = loss == "gmm" ? rope_estimator_cpp::LossKind::kGmm : rope_estimator_cpp::LossKind::kL2;
+
+  const cv::Mat bgr = cv::imread(image_path, cv::IMREAD_COLOR);
+  if (bgr.empty()) return fail("cannot read the image " + image_path);
+  cv::Mat rgb;
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  rope_common::Polyline init;
+  try {
+    std::ifstream in(init_path);
+    if (!in) return fail("cannot read " + init_path);
+    nlohmann::json j;
+    in >> j;
+    if (!j.contains("points_px") || !j["points_px"].is_array())
+      return fail(init_path + ": points_px is missing or not a list");
+    const auto& points = j["points_px"];
+    if (points.size() < 2)
+      return fail(init_path + ": points_px has " + std::to_string(points.size()) + " points, expected at least 2");
+    init.resize(static_cast<Eigen::Index>(points.size()), 2);
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      if (!points[i].is_array() || points[i].size() != 2 || !points[i][0].is_number() || !points[i][1].is_number())
+        return fail(init_path + ": points_px[" + std::to_string(i) + "] is not an [x, y] pair of numbers");
+      init(static_cast<Eigen::Index>(i), 0) = points[i][0].get<double>();
+      init(static_cast<Eigen::Index>(i), 1) = points[i][1].get<double>();
+    }
+    if (!init.allFinite()) return fail(init_path + ": points_px has a non-finite value");
+  } catch (const nlohmann::json::exception& error) {
+    return fail(init_path + ": " + error.what());
+  }
+  try {
+    const rope_common::Polyline resampled = rope_common::resamplePolyline(init, rope_common::kNumRopePoints);
+    const rope_estimator_cpp::PixelPoints start = resampled;
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto result = rope_estimator_cpp::RopeRefiner(options).refine(rgb, start);
+    const double wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    nlohmann::json out;
+    out["points_px"] = nlohmann::json::array();
+    for (Eigen::Index i = 0; i < result.points.rows(); ++i)
+      out["points_px"].push_back({result.points(i, 0), result.points(i, 1)});
+    out["loss"] = result.loss;
+    out["image_loss"] = result.image_loss;
+    out["iterations"] = result.iterations;
+    out["wall_ms"] = wall_ms;
+    out["confidence"] = std::vector<double>(result.confidence.data(), result.confidence.data() + result.confidence.size());
+    out["image_size"] = {rgb.cols, rgb.rows};
+    std::ofstream(out_path) << out.dump(1);
+    std::cout << "refined " << result.iterations << " iterations in " << wall_ms << " ms, loss "
+              << result.loss.front() << " -> " << *std::min_element(result.loss.begin(), result.loss.end())
+              << "; wrote " << out_path << "\n";
+  } catch (const std::exception& error) {
+    return fail(error.what());
+  }
+  return 0;
+}

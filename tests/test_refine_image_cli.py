@@ -1,0 +1,69 @@
+"""The refine_image CLI (rope_estimator_cpp) on an image file: any size, the JSON in and out, and
+bad input answered with a message and a non-zero exit."""
+
+import json
+import subprocess
+
+import cv2
+import numpy as np
+
+
+def run(*args):
+    return subprocess.run(["rosrun", "rope_estimator_cpp", "refine_image", *map(str, args)],
+                          capture_output=True, text=True, timeout=120)
+
+
+def make_case(tmp_path):
+    s = np.linspace(0, 1, 400)
+    truth = np.stack([300 * (0.15 + 0.7 * s), 200 * (0.5 + 0.15 * np.sin(2 * np.pi * s))], 1)
+    image = np.full((200, 300, 3), 30, np.uint8)  # a green tube on black, 300 x 200
+    cv2.polylines(image, [np.round(truth * 16).astype(np.int32)], False, (40, 200, 60), 5,
+                  cv2.LINE_AA, 4)
+    cv2.imwrite(str(tmp_path / "rope.png"), image)
+    init = truth[::40] + np.array([3.0, -3.0])  # 10 points, 4 px off
+    (tmp_path / "init.json").write_text(json.dumps({"points_px": init.tolist()}))
+    return truth
+
+
+def distance_to(points, polyline):
+    a, b = polyline[None, :-1], polyline[None, 1:]
+    e = b - a
+    p = points[:, None]
+    t = np.clip(((p - a) * e).sum(-1) / (e * e).sum(-1), 0, 1)
+    return np.linalg.norm(p - (a + t[..., None] * e), axis=-1).min(1)
+
+
+def test_refines_a_few_points_into_65_on_the_rope(tmp_path):
+    truth = make_case(tmp_path)
+    result = run("--image", tmp_path / "rope.png", "--init", tmp_path / "init.json",
+                 "--out", tmp_path / "out.json")
+    assert result.returncode == 0, result.stderr
+    out = json.loads((tmp_path / "out.json").read_text())
+    points = np.array(out["points_px"])
+    assert points.shape == (65, 2)
+    assert out["image_size"] == [300, 200]
+    assert len(out["loss"]) >= out["iterations"] and out["wall_ms"] > 0
+    assert min(out["loss"]) < out["loss"][0]
+    init = np.array(json.loads((tmp_path / "init.json").read_text())["points_px"])
+    before = distance_to(np.array([np.interp(np.linspace(0, 9, 65), np.arange(10), init[:, k])
+                                   for k in (0, 1)]).T, truth).mean()
+    after = distance_to(points, truth).mean()
+    assert after < 1.5 and after < 0.5 * before, (before, after)  # onto the 5 px wide tube
+
+
+def test_bad_input_exits_non_zero_with_the_reason(tmp_path):
+    make_case(tmp_path)
+    (tmp_path / "one.json").write_text(json.dumps({"points_px": [[1, 2]]}))
+    result = run("--image", tmp_path / "rope.png", "--init", tmp_path / "one.json",
+                 "--out", tmp_path / "o.json")
+    assert result.returncode == 1 and "points_px has 1 points, expected at least 2" in result.stderr
+    (tmp_path / "nan.json").write_text('{"points_px": [[1, 2], [NaN, 3]]}')
+    result = run("--image", tmp_path / "rope.png", "--init", tmp_path / "nan.json",
+                 "--out", tmp_path / "o.json")
+    assert result.returncode == 1 and "nan.json" in result.stderr
+    result = run("--image", tmp_path / "missing.png", "--init", tmp_path / "init.json",
+                 "--out", tmp_path / "o.json")
+    assert result.returncode == 1 and "cannot read the image" in result.stderr
+    result = run("--image", tmp_path / "rope.png", "--loss", "l1", "--init", tmp_path / "init.json",
+                 "--out", tmp_path / "o.json")
+    assert result.returncode == 2 and "--loss is 'l1'" in result.stderr
