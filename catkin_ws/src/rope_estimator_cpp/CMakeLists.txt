@@ -28,22 +28,30 @@ add_library(${PROJECT_NAME}
   src/image_loss.cpp
   src/loss_cases.cpp
   src/rope_refiner.cpp
-  src/rope_renderer.cpp)
-target_link_libraries(${PROJECT_NAME} ${OpenCV_LIBS})
+  src/rope_renderer.cpp
+  src/topdown_rectifier.cpp)
+target_link_libraries(${PROJECT_NAME} ${OpenCV_LIBS} ${catkin_LIBRARIES})
+add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
 
 foreach(tool image_loss_cases refine_image)
   add_executable(${tool} src/tools/${tool}.cpp)
   target_link_libraries(${tool} ${PROJECT_NAME} ${catkin_LIBRARIES})
 endforeach()
 
-install(TARGETS ${PROJECT_NAME} image_loss_cases refine_image
+add_executable(rectify_node src/nodes/rectify_node.cpp)
+target_link_libraries(rectify_node ${PROJECT_NAME} ${catkin_LIBRARIES})
+
+install(TARGETS ${PROJECT_NAME} image_loss_cases refine_image rectify_node
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)
-  foreach(name rope_renderer color_model image_loss chain_regularizer rope_refiner)
+  find_package(rostest REQUIRED)
+  add_rostest(test/rectify_node.test DEPENDENCIES rectify_node)
+  foreach(name rope_renderer color_model image_loss chain_regularizer rope_refiner
+               topdown_rectifier)
     catkin_add_gtest(test_${name} test/test_${name}.cpp)
     target_link_libraries(test_${name} ${PROJECT_NAME} gtest_main)
   endforeach()

@@ -22,4 +22,5 @@
   <depend>nlohmann-json3-dev</depend>
   <test_depend>gtest</test_depend>
   <test_depend>rostest</test_depend>
+  <test_depend>panda_bullet_sim</test_depend>
 </package>
