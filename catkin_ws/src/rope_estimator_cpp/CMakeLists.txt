@@ -8,7 +8,8 @@ set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 add_compile_options(-Wall -Wextra)
 
-set(CATKIN_COMPONENTS roscpp rope_msgs rope_common sensor_msgs cv_bridge message_filters tf2_ros)
+set(CATKIN_COMPONENTS roscpp rope_msgs rope_common sensor_msgs cv_bridge message_filters tf2_ros
+  visualization_msgs)
 find_package(catkin REQUIRED COMPONENTS ${CATKIN_COMPONENTS})
 find_package(Eigen3 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
@@ -38,10 +39,12 @@ foreach(tool image_loss_cases refine_image)
   target_link_libraries(${tool} ${PROJECT_NAME} ${catkin_LIBRARIES})
 endforeach()
 
-add_executable(rectify_node src/nodes/rectify_node.cpp)
-target_link_libraries(rectify_node ${PROJECT_NAME} ${catkin_LIBRARIES})
+foreach(node rectify_node refiner_node)
+  add_executable(${node} src/nodes/${node}.cpp)
+  target_link_libraries(${node} ${PROJECT_NAME} ${catkin_LIBRARIES})
+endforeach()
 
-install(TARGETS ${PROJECT_NAME} image_loss_cases refine_image rectify_node
+install(TARGETS ${PROJECT_NAME} image_loss_cases refine_image rectify_node refiner_node
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
@@ -50,6 +53,7 @@ install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
   add_rostest(test/rectify_node.test DEPENDENCIES rectify_node)
+  add_rostest(test/refiner_node.test DEPENDENCIES refiner_node)
   foreach(name rope_renderer color_model image_loss chain_regularizer rope_refiner
                topdown_rectifier)
     catkin_add_gtest(test_${name} test/test_${name}.cpp)

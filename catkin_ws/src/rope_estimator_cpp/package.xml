@@ -17,6 +17,7 @@
   <depend>cv_bridge</depend>
   <depend>message_filters</depend>
   <depend>tf2_ros</depend>
+  <depend>visualization_msgs</depend>
   <depend>eigen</depend>
   <depend>libopencv-dev</depend>
   <depend>nlohmann-json3-dev</depend>

@@ -1,0 +1,150 @@
+// refiner_node: refines rope states against the top-down image with the self-supervised loss.
+// Subscribes camera/image_topdown and rope/state_coarse; for each image, starts from the coarse
+// estimate of that frame (stamps within ~match_tolerance_s) or, without one, from its own last
+// refined state (warm start), and publishes rope/state with per-point confidence and markers.
+// Thin adapter over RopeRefiner; malformed input is logged with the reason and dropped.
+#include <mutex>
+#include <optional>
+
+#include <cv_bridge/cv_bridge.h>
+#include <ros/ros.h>
+#include <sensor_msgs/Image.h>
+#include <sensor_msgs/image_encodings.h>
+#include <visualization_msgs/MarkerArray.h>
+
+#include "rope_common/rope_msgs_conversions.h"
+#include "rope_common/topdown_camera.h"
+#include "rope_estimator_cpp/rope_refiner.h"
+
+namespace rope_estimator_cpp {
+namespace {
+
+class RefinerNode {
+ public:
+  RefinerNode(ros::NodeHandle& nh, ros::NodeHandle& pnh) {
+    double workspace_m = 1.0;
+    ROS_INFO("/workspace_m = %g%s", nh.param("/workspace_m", workspace_m, 1.0) ? workspace_m : 1.0,
+             nh.hasParam("/workspace_m") ? "" : " (default)");
+    camera_ = std::make_unique<rope_common::TopDownCamera>(workspace_m, 224);
+    RopeRefinerOptions options;
+    std::string loss;
+    pnh.param<std::string>("loss", loss, "gmm");
+    if (loss != "gmm" && loss != "l2") throw std::invalid_argument("~loss is '" + loss + "', expected gmm or l2");
+    options.loss.kind = loss == "gmm" ? LossKind::kGmm : LossKind::kL2;
+    pnh.param("sigma_px", options.loss.sigma_px, options.loss.sigma_px);
+    pnh.param("iterations", options.max_iterations, options.max_iterations);
+    pnh.param("clip_occlusion", options.loss.clip_occlusion, options.loss.clip_occlusion);
+    pnh.param("match_tolerance_s", match_tolerance_s_, 0.05);
+    ROS_INFO("~loss = %s, ~sigma_px = %g, ~iterations = %d, ~clip_occlusion = %d, ~match_tolerance_s = %g",
+             loss.c_str(), options.loss.sigma_px, options.max_iterations, options.loss.clip_occlusion,
+             match_tolerance_s_);
+    refiner_ = std::make_unique<RopeRefiner>(options);
+    state_pub_ = nh.advertise<rope_msgs::RopeState>("rope/state", 5);
+    markers_pub_ = nh.advertise<visualization_msgs::MarkerArray>("rope/markers", 2);
+    coarse_sub_ = nh.subscribe("rope/state_coarse", 5, &RefinerNode::onCoarse, this);
+    image_sub_ = nh.subscribe("camera/image_topdown", 2, &RefinerNode::onImage, this);
+  }
+
+ private:
+  void onCoarse(const rope_msgs::RopeState& msg) {
+    try {
+      const rope_common::RopePoints points = rope_common::ropeStateToEigen(msg, "rope/state_coarse");
+      std::lock_guard<std::mutex> lock(mutex_);
+      coarse_ = points;
+      coarse_stamp_ = msg.header.stamp;
+    } catch (const rope_common::MessageError& error) {
+      ROS_ERROR("dropped a coarse state: %s", error.what());
+    }
+  }
+
+  void onImage(const sensor_msgs::ImageConstPtr& msg) {
+    if (msg->width != static_cast<unsigned>(camera_->sizePx()) || msg->height != static_cast<unsigned>(camera_->sizePx())) {
+      ROS_ERROR("camera/image_topdown is %u x %u, expected %d x %d: image dropped", msg->width, msg->height,
+                camera_->sizePx(), camera_->sizePx());
+      return;
+    }
+    cv_bridge::CvImageConstPtr rgb;
+    try {
+      rgb = cv_bridge::toCvShare(msg, sensor_msgs::image_encodings::RGB8);
+    } catch (const cv_bridge::Exception& error) {
+      ROS_ERROR("camera/image_topdown encoding is '%s' (%s): image dropped", msg->encoding.c_str(), error.what());
+      return;
+    }
+    std::optional<rope_common::RopePoints> start;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (coarse_ && std::abs((coarse_stamp_ - msg->header.stamp).toSec()) <= match_tolerance_s_) {
+        start = coarse_;
+        coarse_.reset();  // used once; later frames warm-start from the refined state
+      } else if (last_) {
+        start = last_;
+      } else if (coarse_) {
+        start = coarse_;  // no refined state yet: take the coarse one whatever its stamp
+        coarse_.reset();
+      }
+    }
+    if (!start) {
+      ROS_WARN_THROTTLE(5.0, "no rope/state_coarse yet: nothing to refine");
+      return;
+    }
+    PixelPoints pixels(rope_common::kNumRopePoints, 2);
+    for (int i = 0; i < rope_common::kNumRopePoints; ++i)
+      pixels.row(i) = camera_->tableToPixel(start->row(i).transpose()).transpose();
+    try {
+      const RopeRefinerResult result = refiner_->refine(rgb->image, pixels);
+      rope_common::RopePoints refined;
+      for (int i = 0; i < rope_common::kNumRopePoints; ++i)
+        refined.row(i) = camera_->pixelToTable(result.points.row(i).transpose()).transpose();
+      const rope_msgs::RopeState out =
+          rope_common::eigenToRopeState(refined, msg->header.stamp, result.confidence.cwiseMax(0.0).cwiseMin(1.0));
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        last_ = refined;
+      }
+      state_pub_.publish(out);
+      if (markers_pub_.getNumSubscribers() > 0) publishMarkers(out);
+    } catch (const std::exception& error) {
+      ROS_ERROR("refinement failed: %s: frame dropped", error.what());
+    }
+  }
+
+  void publishMarkers(const rope_msgs::RopeState& msg) {
+    visualization_msgs::MarkerArray markers;
+    visualization_msgs::Marker line;
+    line.header = msg.header;
+    line.ns = "refined";
+    line.type = visualization_msgs::Marker::LINE_STRIP;
+    line.pose.orientation.w = 1.0;
+    line.scale.x = 0.01;
+    line.color.b = 1.0F;
+    line.color.a = 1.0F;
+    line.points = msg.points;
+    markers.markers.push_back(line);
+    markers_pub_.publish(markers);
+  }
+
+  std::unique_ptr<rope_common::TopDownCamera> camera_;
+  std::unique_ptr<RopeRefiner> refiner_;
+  double match_tolerance_s_ = 0.05;
+  std::mutex mutex_;
+  std::optional<rope_common::RopePoints> coarse_, last_;
+  ros::Time coarse_stamp_;
+  ros::Publisher state_pub_, markers_pub_;
+  ros::Subscriber coarse_sub_, image_sub_;
+};
+
+}  // namespace
+}  // namespace rope_estimator_cpp
+
+int main(int argc, char** argv) {
+  ros::init(argc, argv, "refiner_node");
+  ros::NodeHandle nh, pnh("~");
+  try {
+    rope_estimator_cpp::RefinerNode node(nh, pnh);
+    ros::spin();
+  } catch (const std::exception& error) {
+    ROS_FATAL("refiner_node: %s", error.what());
+    return 1;
+  }
+  return 0;
+}
