@@ -147,6 +147,14 @@ def _pixel_loss(p, colors, mask, options: ImageLossOptions, models=None):
     return (per_pixel * mask).sum(1)
 
 
+def _prepare(images, points, options):
+    """Checked inputs of a loss evaluation: (options, float images, points, band radius px)."""
+    options = options or ImageLossOptions()
+    images = _as_float_images(images)
+    _check_points(points)
+    return options, images, points.to(images.dtype), options.sigma_px * options.radius_sigmas
+
+
 def _check_points(points: torch.Tensor) -> None:
     if points.dim() != 3 or points.shape[-1] != 2 or points.shape[1] < 2:
         raise ValueError(f"points have shape {tuple(points.shape)}, expected (B, N >= 2, 2)")
@@ -159,12 +167,8 @@ def image_loss(
 ) -> torch.Tensor:
     """The loss per image (B,), evaluated in a window around each segment. ``models`` holds the
     colour models fixed (as returned by ``last_models()`` after a call), for finite differences."""
-    options = options or ImageLossOptions()
-    images = _as_float_images(images)
-    _check_points(points)
-    points = points.to(images.dtype)
+    options, images, points, radius = _prepare(images, points, options)
     bsz, height, width, _ = images.shape
-    radius = options.sigma_px * options.radius_sigmas
     a, b = points[:, :-1], points[:, 1:]  # (B, S, 2)
     segments = a.shape[1]
     with torch.no_grad():
@@ -220,12 +224,8 @@ def image_loss_dense(
     images: torch.Tensor, points: torch.Tensor, options: ImageLossOptions | None = None
 ) -> torch.Tensor:
     """The reference form: every pixel against every segment, then the same band and loss."""
-    options = options or ImageLossOptions()
-    images = _as_float_images(images)
-    _check_points(points)
-    points = points.to(images.dtype)
+    options, images, points, radius = _prepare(images, points, options)
     bsz, height, width, _ = images.shape
-    radius = options.sigma_px * options.radius_sigmas
     v, u = torch.meshgrid(
         torch.arange(height, dtype=images.dtype),
         torch.arange(width, dtype=images.dtype),

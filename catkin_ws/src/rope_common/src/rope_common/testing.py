@@ -1,0 +1,65 @@
+"""Helpers for the stack's rostest test nodes: the latest message on each topic, and a node's
+error reports on /rosout."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import rospy
+from rosgraph_msgs.msg import Log
+
+
+class LatestMessages:
+    """Subscribes to topics and keeps the newest message of each, under a short key."""
+
+    def __init__(self, topics: dict[str, tuple[str, type]]) -> None:
+        self._lock = threading.Lock()
+        self._latest: dict[str, object] = {}
+        self._subs = [
+            rospy.Subscriber(topic, kind, self._keep(key)) for key, (topic, kind) in topics.items()
+        ]
+
+    def _keep(self, key: str):
+        def callback(msg) -> None:
+            with self._lock:
+                self._latest[key] = msg
+
+        return callback
+
+    def fresh(self, key: str, timeout_s: float = 60.0):
+        """The first message under ``key`` that arrives after this call; AssertionError after
+        ``timeout_s`` wall seconds."""
+        with self._lock:
+            self._latest.pop(key, None)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            with self._lock:
+                if key in self._latest:
+                    return self._latest[key]
+            if time.monotonic() > deadline:
+                raise AssertionError(f"nothing for '{key}' within {timeout_s} s")
+            time.sleep(0.02)
+
+
+class ErrorReports:
+    """Collects the ERROR (and worse) lines a node sends to /rosout."""
+
+    def __init__(self, node_name: str) -> None:
+        self._node = node_name
+        self.lines: list[str] = []
+        self._sub = rospy.Subscriber("/rosout", Log, self._on_log)
+
+    def _on_log(self, msg: Log) -> None:
+        if msg.level >= Log.ERROR and msg.name.endswith(self._node):
+            self.lines.append(msg.msg)
+
+    def wait_for(self, text: str, send, timeout_s: float = 20.0) -> None:
+        """Calls ``send()`` every 0.2 s until a report containing ``text`` arrives (the node's
+        /rosout connection may come up after the first message)."""
+        deadline = time.monotonic() + timeout_s
+        while not any(text in line for line in self.lines):
+            if time.monotonic() > deadline:
+                raise AssertionError(f"no report containing '{text}'; got {self.lines}")
+            send()
+            time.sleep(0.2)
