@@ -1,10 +1,11 @@
 // refine_image: refines a rope estimate against one image file with the self-supervised loss.
 //   rosrun rope_estimator_cpp refine_image --image IMG --init INIT.json --out OUT.json
-//       [--loss gmm|l2] [--iterations N] [--sigma PX] [--no-clip]
+//       [--loss gmm|l2] [--iterations N] [--sigma PX] [--no-clip] [--fixed-iterations]
 // INIT.json: {"points_px": [[x, y], ...]}, two or more ordered points in the image's pixels,
 // resampled to 65 points along their polyline. OUT.json: {"points_px": 65 points, "loss": [per
 // iteration], "image_loss": [...], "iterations": n, "wall_ms": ..., "confidence": [65]}.
 #include <chrono>
+#include <cmath>
 #include <fstream>
 #include <iostream>
 #include <string>
@@ -42,6 +43,11 @@ int main(int argc, char** argv) {
       else if (arg == "--iterations") options.max_iterations = std::stoi(value());
       else if (arg == "--sigma") options.loss.sigma_px = std::stod(value());
       else if (arg == "--no-clip") options.loss.clip_occlusion = false;
+      else if (arg == "--fixed-iterations") {  // exactly --iterations, no early stop (timing)
+        options.tolerance = -INFINITY;
+        options.min_step_px = 0.0;
+        options.step_decay = 1.0;
+      }
       else throw std::invalid_argument("unknown argument " + arg);
     }
     if (image_path.empty() || init_path.empty() || out_path.empty())
@@ -52,7 +58,7 @@ int main(int argc, char** argv) {
   } catch (const std::exception& error) {
     return fail(std::string(error.what()) +
                     "\nusage: refine_image --image IMG --init INIT.json --out OUT.json [--loss gmm|l2] "
-                    "[--iterations N] [--sigma PX] [--no-clip]",
+                    "[--iterations N] [--sigma PX] [--no-clip] [--fixed-iterations]",
                 2);
   }
   options.loss.kind = loss == "gmm" ? rope_estimator_cpp::LossKind::kGmm : rope_estimator_cpp::LossKind::kL2;
