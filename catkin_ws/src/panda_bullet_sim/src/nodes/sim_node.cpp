@@ -3,6 +3,7 @@
 #include <atomic>
 #include <chrono>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <thread>
 
@@ -159,23 +160,30 @@ class SimNode {
     auto wall_start = std::chrono::steady_clock::now();
     double simulated = 0.0;
     while (ros::ok()) {
+      // A finished trajectory's result goes to the action server after mutex_ is released: the
+      // server's own lock is held around onGoal/onPreempt, which take mutex_ (no lock inversion).
+      std::optional<rope_msgs::FollowTrajectoryResult> finished;
       {
         std::lock_guard<std::mutex> lock(mutex_);
         if (trajectory_active_) {
-          const double t = simulated - trajectory_start_s_;
+          const double t = world_->simTime() - trajectory_start_s_;
           q_ = trajectory_.sample(trajectory_from_, t);
           world_->setGripperPosition(kinematics_.tcpPoseInTable(q_).translation());
-          if (t >= trajectory_.duration()) finishTrajectory(true, 0, "");
+          if (t >= trajectory_.duration()) finished = endTrajectory(0, "");
         }
         try {
           world_->step();
         } catch (const RopeInstabilityError& error) {
           ROS_ERROR_STREAM("simulation unstable: " << error.what() << "; resetting the rope");
-          if (trajectory_active_) finishTrajectory(false, -7, error.what());
+          if (trajectory_active_) finished = endTrajectory(-7, error.what());
           std::mt19937_64 rng(++seed_);
           world_->resetRandom(rng);
         }
         simulated += dt;
+      }
+      if (finished) {
+        if (finished->error_code == 0) action_server_.setSucceeded(*finished);
+        else action_server_.setAborted(*finished, finished->message);
       }
       if (use_sim_time_) {
         sim_time = ros::Time(1.0 + simulated);
@@ -339,8 +347,9 @@ class SimNode {
   }
 
   void onPreempt() {
+    // Called by the action server with its lock held (the same thread may take it again).
     std::lock_guard<std::mutex> lock(mutex_);
-    if (trajectory_active_) finishTrajectory(false, -6, "preempted");
+    if (trajectory_active_) action_server_.setPreempted(endTrajectory(-6, "preempted"), "preempted");
   }
 
   void reject(int code, const std::string& message) {
@@ -351,15 +360,13 @@ class SimNode {
     action_server_.setAborted(result, message);
   }
 
-  // Called with mutex_ held.
-  void finishTrajectory(bool success, int code, const std::string& message) {
+  // Called with mutex_ held: ends the running trajectory and returns its result.
+  rope_msgs::FollowTrajectoryResult endTrajectory(int code, const std::string& message) {
     trajectory_active_ = false;
     rope_msgs::FollowTrajectoryResult result;
     result.error_code = code;
     result.message = message;
-    if (success) action_server_.setSucceeded(result);
-    else if (code == -6) action_server_.setPreempted(result, message);
-    else action_server_.setAborted(result, message);
+    return result;
   }
 
   ros::NodeHandle nh_;
