@@ -8,7 +8,7 @@ set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 add_compile_options(-Wall -Wextra)
 
-find_package(catkin REQUIRED COMPONENTS roscpp rope_msgs geometry_msgs)
+find_package(catkin REQUIRED COMPONENTS roscpp rope_msgs geometry_msgs visualization_msgs)
 find_package(Eigen3 REQUIRED)
 
 catkin_python_setup()
@@ -16,13 +16,14 @@ catkin_python_setup()
 catkin_package(
   INCLUDE_DIRS include
   LIBRARIES ${PROJECT_NAME}
-  CATKIN_DEPENDS roscpp rope_msgs geometry_msgs
+  CATKIN_DEPENDS roscpp rope_msgs geometry_msgs visualization_msgs
   DEPENDS EIGEN3)
 
 include_directories(include ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIRS})
 
 add_library(${PROJECT_NAME}
   src/rope_geometry.cpp
+  src/rope_markers.cpp
   src/rope_msgs_conversions.cpp
   src/topdown_camera.cpp)
 add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
@@ -36,7 +37,7 @@ install(TARGETS ${PROJECT_NAME}
 install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)
-  foreach(name rope_msgs_conversions rope_geometry topdown_camera)
+  foreach(name rope_msgs_conversions rope_geometry topdown_camera rope_markers)
     catkin_add_gtest(test_${name} test/test_${name}.cpp)
     target_link_libraries(test_${name} ${PROJECT_NAME} gtest_main)
   endforeach()

@@ -1,8 +1,6 @@
 #!/usr/bin/env python3
 """rostest node for sim_node.test: services, topics and the trajectory action of sim_node."""
 
-import threading
-import time
 import unittest
 
 import actionlib
@@ -13,6 +11,7 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
+from rope_common.testing import LatestMessages
 from rope_msgs.msg import (
     FollowTrajectoryAction,
     FollowTrajectoryGoal,
@@ -49,30 +48,15 @@ class SimNodeTest(unittest.TestCase):
         cls.release = rospy.ServiceProxy("/panda/gripper/release", Release)
         cls.arm = actionlib.SimpleActionClient("/panda/follow_trajectory", FollowTrajectoryAction)
         assert cls.arm.wait_for_server(rospy.Duration(60)), "no /panda/follow_trajectory"
-        cls.lock = threading.Lock()
-        cls.latest = {}
-        for topic, kind in (("/rope/state_true", RopeState), ("/camera/image_raw", Image),
-                            ("/camera/camera_info", CameraInfo), ("/joint_states", JointState)):
-            rospy.Subscriber(topic, kind, cls.keep(topic))
-
-    @classmethod
-    def keep(cls, topic: str):
-        def callback(msg) -> None:
-            with cls.lock:
-                cls.latest[topic] = msg
-        return callback
+        cls.topics = LatestMessages({
+            topic: (topic, kind)
+            for topic, kind in (("/rope/state_true", RopeState), ("/camera/image_raw", Image),
+                                ("/camera/camera_info", CameraInfo), ("/joint_states", JointState))
+        })
 
     def fresh(self, topic: str, timeout_s: float = 30.0):
         """The first message on `topic` after now."""
-        with self.lock:
-            self.latest.pop(topic, None)
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            with self.lock:
-                if topic in self.latest:
-                    return self.latest[topic]
-            time.sleep(0.02)
-        self.fail(f"nothing on {topic} within {timeout_s} s")
+        return self.topics.fresh(topic, timeout_s)
 
     def run_trajectory(self, goal: FollowTrajectoryGoal) -> FollowTrajectoryResult:
         self.arm.send_goal(goal)

@@ -24,6 +24,7 @@
 #include "panda_bullet_sim/joint_trajectory.h"
 #include "panda_bullet_sim/rope_world.h"
 #include "panda_bullet_sim/sim_config.h"
+#include "rope_common/rope_markers.h"
 #include "rope_common/rope_msgs_conversions.h"
 #include "rope_msgs/FollowTrajectoryAction.h"
 #include "rope_msgs/Grasp.h"
@@ -225,7 +226,9 @@ class SimNode {
                                   "panda_link0", "panda_tcp", stamp));
     const rope_msgs::RopeState msg = rope_common::eigenToRopeState(state, stamp);
     state_pub_.publish(msg);
-    if (markers_pub_.getNumSubscribers() > 0) publishMarkers(msg);
+    if (markers_pub_.getNumSubscribers() > 0)
+      markers_pub_.publish(rope_common::ropeStateMarkers(msg, "state_true", 0.0F, 0.8F, 0.0F,
+                                                         2.0 * world_->params().radius_m));
     if (image_pub_.getNumSubscribers() > 0 || info_pub_.getNumSubscribers() > 0) {
       const cv::Mat image = renderer_->renderPerspective(nodes, appearance_, q, camera_, noise_rng_);
       image_pub_.publish(toImage(image, stamp, "camera_optical"));
@@ -233,21 +236,6 @@ class SimNode {
     }
     if (publish_topdown_ && topdown_pub_.getNumSubscribers() > 0)
       topdown_pub_.publish(toImage(renderer_->renderTopDown(nodes, appearance_, q, noise_rng_), stamp, "table"));
-  }
-
-  void publishMarkers(const rope_msgs::RopeState& msg) {
-    visualization_msgs::MarkerArray markers;
-    visualization_msgs::Marker line;
-    line.header = msg.header;
-    line.ns = "state_true";
-    line.type = visualization_msgs::Marker::LINE_STRIP;
-    line.pose.orientation.w = 1.0;
-    line.scale.x = 2.0 * world_->params().radius_m;
-    line.color.g = 0.8F;
-    line.color.a = 1.0F;
-    line.points = msg.points;
-    markers.markers.push_back(line);
-    markers_pub_.publish(markers);
   }
 
   sensor_msgs::CameraInfo cameraInfo(const ros::Time& stamp) const {

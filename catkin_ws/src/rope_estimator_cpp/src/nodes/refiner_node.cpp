@@ -12,6 +12,7 @@
 #include <sensor_msgs/image_encodings.h>
 #include <visualization_msgs/MarkerArray.h>
 
+#include "rope_common/rope_markers.h"
 #include "rope_common/rope_msgs_conversions.h"
 #include "rope_common/topdown_camera.h"
 #include "rope_estimator_cpp/rope_refiner.h"
@@ -102,25 +103,11 @@ class RefinerNode {
         last_ = refined;
       }
       state_pub_.publish(out);
-      if (markers_pub_.getNumSubscribers() > 0) publishMarkers(out);
+      if (markers_pub_.getNumSubscribers() > 0)
+        markers_pub_.publish(rope_common::ropeStateMarkers(out, "refined", 0.0F, 0.0F, 1.0F, 0.01));
     } catch (const std::exception& error) {
       ROS_ERROR("refinement failed: %s: frame dropped", error.what());
     }
-  }
-
-  void publishMarkers(const rope_msgs::RopeState& msg) {
-    visualization_msgs::MarkerArray markers;
-    visualization_msgs::Marker line;
-    line.header = msg.header;
-    line.ns = "refined";
-    line.type = visualization_msgs::Marker::LINE_STRIP;
-    line.pose.orientation.w = 1.0;
-    line.scale.x = 0.01;
-    line.color.b = 1.0F;
-    line.color.a = 1.0F;
-    line.points = msg.points;
-    markers.markers.push_back(line);
-    markers_pub_.publish(markers);
   }
 
   std::unique_ptr<rope_common::TopDownCamera> camera_;
