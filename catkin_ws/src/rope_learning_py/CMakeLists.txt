@@ -9,3 +9,13 @@ catkin_package(CATKIN_DEPENDS rospy rope_msgs rope_common sensor_msgs cv_bridge)
 
 # The importable rope_learning library (src/rope_learning); its tests are pytest suites in test/
 # that scripts/test runs.
+
+catkin_install_python(
+  PROGRAMS nodes/dynamics_server scripts/train_dynamics scripts/eval_dynamics scripts/bench_dynamics
+    scripts/dynamics_data_efficiency
+  DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+
+if(CATKIN_ENABLE_TESTING)
+  find_package(rostest REQUIRED)
+  add_rostest(test/dynamics_server.test)
+endif()

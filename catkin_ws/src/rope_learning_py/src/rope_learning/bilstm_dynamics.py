@@ -1,0 +1,113 @@
+"""Bi-directional LSTM rope dynamics (paper Sec. III-C, Appendix III).
+
+The LSTM runs along the rope's nodes, not along time: one pass from node 0 to node 64 and one from
+64 to 0, so each node's hidden state sums up the chain on its side, the way forces travel along a
+mass-spring chain (the model's prior). Each cell uses ReLU6 where a standard LSTM uses tanh:
+
+    (i, f, o, g) = W_x x_i + W_h h_{i-1} + b,   i, f, o <- sigmoid(i, f, o),   g <- relu6(g)
+    c_i = f * c_{i-1} + i * g,   h_i = o * relu6(c_i)
+
+and node i's displacement is y_i = w_L z^L_i + w_R z^R_i + w_I x_i (+ bias), with z^L, z^R the two
+passes' hidden states and x_i the inputs of :mod:`rope_learning.dynamics_features`.
+
+With ``symmetric`` the two passes share one cell and w_L = w_R: a rope has no preferred end, and
+then reversing the node order of the input reverses the prediction exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+from torch.nn.functional import relu6
+
+from rope_learning.dynamics_features import NODE_FEATURES, node_features
+
+
+@dataclass(frozen=True)
+class BiLSTMConfig:
+    hidden: int = 64
+    symmetric: bool = True
+    position_scale_m: float = 0.25
+    action_scale_m: float = 0.02
+
+    def to_dict(self) -> dict:
+        return {"model": "bilstm", **asdict(self)}
+
+
+PRESETS = {
+    # The paper's 256 units, separate weights for the two passes (for a GPU).
+    "paper": BiLSTMConfig(hidden=256, symmetric=False),
+    # 32 units with tied passes: a K = 990, T = 10 rollout within the planner's 1 s on 2 cores.
+    "cpu": BiLSTMConfig(hidden=32, symmetric=True),
+}
+
+
+def relu6_lstm_step(
+    gates_x: torch.Tensor, h: torch.Tensor, c: torch.Tensor, w_hh: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """One ReLU6 LSTM step for D passes at once: gates_x (D, B, 4H) is W_x x + b, h and c (D, B, H),
+    w_hh (D, H, 4H). Returns (h, c)."""
+    hidden = h.shape[-1]
+    gates = torch.baddbmm(gates_x, h, w_hh)
+    sig = torch.sigmoid(gates[..., : 3 * hidden])  # i, f, o in one call: the step is memory-bound
+    c = torch.addcmul(
+        sig[..., hidden : 2 * hidden] * c, sig[..., :hidden], relu6(gates[..., 3 * hidden :])
+    )
+    h = sig[..., 2 * hidden :] * relu6(c)
+    return h, c
+
+
+class BiLSTMDynamics(nn.Module):
+    """Next rope state from the state and one action; see the module docstring."""
+
+    def __init__(self, config: BiLSTMConfig | None = None) -> None:
+        super().__init__()
+        config = config or BiLSTMConfig()
+        self.config = config
+        passes = 1 if config.symmetric else 2
+        h = config.hidden
+        bound = 1.0 / math.sqrt(h)
+        self.w_ih = nn.Parameter(torch.empty(passes, NODE_FEATURES, 4 * h).uniform_(-bound, bound))
+        self.w_hh = nn.Parameter(torch.empty(passes, h, 4 * h).uniform_(-bound, bound))
+        bias = torch.zeros(passes, 4 * h)
+        bias[:, h : 2 * h] = 1.0  # forget gates start open
+        self.bias = nn.Parameter(bias)
+        self.w_out = nn.Parameter(torch.empty(passes, h, 2).uniform_(-0.1 * bound, 0.1 * bound))
+        self.w_in = nn.Linear(NODE_FEATURES, 2)
+
+    def passes(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Runs both passes over x (B, N, F); returns z^L and z^R (B, N, H), both in node order."""
+        batch, nodes, _ = x.shape
+        sequences = torch.stack([x, x.flip(1)])  # pass 0 reads 0..N-1, pass 1 reads N-1..0
+        w_ih, w_hh, bias = self.w_ih, self.w_hh, self.bias
+        if self.config.symmetric:
+            w_ih, w_hh, bias = w_ih.expand(2, -1, -1), w_hh.expand(2, -1, -1), bias.expand(2, -1)
+        gates_x = torch.einsum("dbnf,dfg->dbng", sequences, w_ih) + bias[:, None, None, :]
+        h = x.new_zeros(2, batch, self.config.hidden)
+        c = torch.zeros_like(h)
+        outputs = []
+        for i in range(nodes):
+            h, c = relu6_lstm_step(gates_x[:, :, i], h, c, w_hh)
+            outputs.append(h)
+        z = torch.stack(outputs, dim=2)  # (2, B, N, H)
+        return z[0], z[1].flip(1)
+
+    def displacement(self, x: torch.Tensor) -> torch.Tensor:
+        """y (B, N, 2): each node's displacement in units of action_scale_m."""
+        z_left, z_right = self.passes(x)
+        w_left, w_right = self.w_out[0], self.w_out[-1]
+        return z_left @ w_left + z_right @ w_right + self.w_in(x)
+
+    def forward(
+        self, points: torch.Tensor, grasp_node: torch.Tensor, displacement_m: torch.Tensor
+    ) -> torch.Tensor:
+        """points (B, 65, 2) metres, grasp_node (B,) int, displacement_m (B, 2) metres ->
+        the next points (B, 65, 2) metres."""
+        cfg = self.config
+        x = node_features(
+            points, grasp_node, displacement_m, cfg.position_scale_m, cfg.action_scale_m
+        )
+        return points + cfg.action_scale_m * self.displacement(x)

@@ -1,0 +1,315 @@
+"""Training loop for the dynamics models (paper Appendix III): the one-step loss, optionally a
+multi-step rollout loss, validation every epoch, a checkpoint every epoch that an interrupted run
+resumes from, and a loss-curve PNG.
+
+Loss: the mean over nodes of the squared distance between the predicted and the recorded next
+position, in cm^2; with ``rollout_steps`` R > 1, the model is rolled R steps through the recorded
+actions from its own predictions and the loss is averaged over the R steps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import pathlib
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from rope_learning.checkpoints import (
+    CheckpointError,
+    load_weights,
+    read_checkpoint,
+    save_checkpoint,
+)
+from rope_learning.dynamics_data import (
+    DynamicsSequences,
+    fraction_of,
+    load_sequences,
+    split_by_shard,
+)
+from rope_learning.dynamics_features import apply_planar_transform, random_planar_transform
+from rope_learning.dynamics_models import CHECKPOINT_KIND, build_dynamics_model
+from rope_learning.dynamics_rollout import deviations, rollout
+
+CM = 0.01
+
+
+@dataclass
+class TrainOptions:
+    epochs: int = 20
+    steps_per_epoch: int = 0  # 0: one pass over the training windows per epoch
+    batch_size: int = 256
+    learning_rate: float = 1e-3
+    final_learning_rate_fraction: float = 0.05  # cosine decay to this fraction of the start
+    weight_decay: float = 0.0
+    rollout_steps: int = 1
+    fraction: float = 1.0
+    validation_fraction: float = 0.1
+    validation_windows: int = 20000  # one-step validation on at most this many steps
+    validation_horizon: int = 10
+    augment: bool = True
+    grad_clip: float = 1.0
+    seed: int = 0
+    # torch.compile the training forward and backward: about 5 times faster steps for the bi-LSTM
+    # on a CPU, after a compilation of a minute or two (so not for tiny runs). Batches then all
+    # have batch_size windows (a last, smaller one is dropped) so that it compiles once.
+    compile: bool = False
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any], source: str = "options") -> TrainOptions:
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(
+                f"{source}: unknown training option(s) {unknown}; known: {sorted(known)}"
+            )
+        return cls(**values)
+
+
+def step_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    return (((predicted - target) / CM) ** 2).sum(-1).mean()
+
+
+def batch_loss(
+    model: torch.nn.Module,
+    data: DynamicsSequences,
+    windows: torch.Tensor,
+    rollout_steps: int,
+    generator: torch.Generator | None,
+    device: torch.device,
+) -> torch.Tensor:
+    seq, first = windows[:, 0], windows[:, 1]
+    steps = first[:, None] + torch.arange(rollout_steps)[None]
+    states = data.states[seq[:, None], torch.cat([steps, steps[:, -1:] + 1], 1)]  # (B, R+1, 65, 2)
+    nodes = data.grasp_nodes[seq[:, None], steps]
+    deltas = data.displacements_m[seq[:, None], steps]
+    if generator is not None:
+        transform = random_planar_transform(len(seq), generator)
+        states = apply_planar_transform(transform, states)
+        deltas = apply_planar_transform(transform, deltas)
+    states, nodes, deltas = states.to(device), nodes.to(device), deltas.to(device)
+    predicted = rollout(model, states[:, 0], nodes, deltas)
+    return step_loss(predicted, states[:, 1:])
+
+
+@torch.no_grad()
+def validate(
+    model: torch.nn.Module, data: DynamicsSequences, options: TrainOptions, device: torch.device
+) -> dict[str, float]:
+    """One-step deviations on (a seeded subset of) the validation steps, and the open-loop
+    deviation after ``validation_horizon`` steps from each sequence's first state."""
+    model.eval()
+    windows = data.windows(1)
+    if len(windows) > options.validation_windows:
+        g = torch.Generator().manual_seed(1234)
+        windows = windows[torch.randperm(len(windows), generator=g)[: options.validation_windows]]
+    averages, maxima = [], []
+    for chunk in windows.split(2048):
+        seq, t = chunk[:, 0], chunk[:, 1]
+        pred = model(
+            data.states[seq, t].to(device),
+            data.grasp_nodes[seq, t].to(device),
+            data.displacements_m[seq, t].to(device),
+        )
+        avg, mx = deviations(pred.cpu(), data.states[seq, t + 1])
+        averages.append(avg)
+        maxima.append(mx)
+    horizon = min(options.validation_horizon, data.steps)
+    predicted = rollout(
+        model,
+        data.states[:, 0].to(device),
+        data.grasp_nodes[:, :horizon].to(device),
+        data.displacements_m[:, :horizon].to(device),
+    ).cpu()
+    avg_h, _ = deviations(predicted[:, -1], data.states[:, horizon])
+    model.train()
+    return {
+        "val_one_step_avg_dev_m": float(torch.cat(averages).mean()),
+        "val_one_step_max_dev_m": float(torch.cat(maxima).mean()),
+        f"val_rollout_{horizon}_avg_dev_m": float(avg_h.mean()),
+    }
+
+
+def plot_history(history: list[dict[str, float]], path: pathlib.Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    epochs = [h["epoch"] for h in history]
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    ax[0].plot(epochs, [h["train_loss_cm2"] for h in history], "o-")
+    ax[0].set_yscale("log")
+    ax[0].set_xlabel("epoch")
+    ax[0].set_ylabel("training loss (cm$^2$)")
+    ax[1].plot(epochs, [1000 * h["val_one_step_avg_dev_m"] for h in history], "o-", label="1 step")
+    key = next((k for k in history[-1] if k.startswith("val_rollout_")), None)
+    if key:
+        ax[1].plot(
+            epochs,
+            [1000 * h[key] for h in history],
+            "s-",
+            label=key.split("_")[2] + " steps, open loop",
+        )
+    ax[1].set_xlabel("epoch")
+    ax[1].set_ylabel("validation average deviation (mm)")
+    ax[1].legend()
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _learning_rate(options: TrainOptions, progress: float) -> float:
+    low = options.final_learning_rate_fraction
+    return options.learning_rate * (low + (1 - low) * 0.5 * (1 + math.cos(math.pi * progress)))
+
+
+def train_dynamics(
+    model_config: dict[str, Any],
+    options: TrainOptions,
+    data_path: str | pathlib.Path,
+    out_path: str | pathlib.Path,
+    device: str = "cpu",
+    resume: bool = True,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Trains a model and writes ``out_path`` (the checkpoint, rewritten every epoch) and
+    ``out_path`` with suffix .png (the loss curves). Returns the final metrics.
+
+    When ``out_path`` holds a checkpoint of the same config and options (and ``resume``), training
+    continues after its last finished epoch; a different config or options is an error."""
+    out_path = pathlib.Path(out_path)
+    torch.manual_seed(options.seed)
+    dev = torch.device(device)
+    data, attrs = load_sequences(data_path)
+    train_index, val_index = split_by_shard(
+        data.num_sequences, int(attrs.get("shard_size", 50)), options.validation_fraction
+    )
+    train_index = fraction_of(train_index, options.fraction, options.seed)
+    train_data, val_data = data.subset(train_index), data.subset(val_index)
+    if len(val_index) == 0:
+        val_data = train_data
+    model = build_dynamics_model(model_config).to(dev)
+    parameters = list(model.parameters())
+    if not parameters:
+        raise ValueError(f"model {model_config['model']!r} has nothing to train")
+    optimizer = torch.optim.AdamW(
+        parameters, lr=options.learning_rate, weight_decay=options.weight_decay
+    )
+    options_dict = dataclasses.asdict(options)
+    history: list[dict[str, float]] = []
+    start_epoch = 0
+    if resume and out_path.exists():
+        payload = read_checkpoint(out_path, CHECKPOINT_KIND)
+        if payload["config"] != model_config or payload.get("options") != options_dict:
+            raise CheckpointError(
+                f"checkpoint {out_path} was made with config {payload['config']} and options "
+                f"{payload.get('options')}; this run has {model_config} and {options_dict}: "
+                "remove the file or pass another --out"
+            )
+        load_weights(out_path, model, payload["state_dict"])
+        optimizer.load_state_dict(payload["optimizer"])
+        history = list(payload.get("history", []))
+        start_epoch = int(payload["epoch"])
+        log(f"resuming {out_path} after epoch {start_epoch} of {options.epochs}")
+    windows = train_data.windows(options.rollout_steps)
+    whole_batches = len(windows) // options.batch_size if options.compile else None
+    steps_per_epoch = (
+        options.steps_per_epoch or whole_batches or math.ceil(len(windows) / options.batch_size)
+    )
+    train_model = torch.compile(model) if options.compile else model
+    total_steps = steps_per_epoch * options.epochs
+    log(
+        f"training {model_config['model']} on {train_data.num_sequences} sequences "
+        f"({len(windows)} windows of {options.rollout_steps} step(s)), validating on "
+        f"{val_data.num_sequences}; {options.epochs} epochs of {steps_per_epoch} steps, "
+        f"{sum(p.numel() for p in parameters)} parameters, device {dev}"
+    )
+    model.train()
+    for epoch in range(start_epoch, options.epochs):
+        generator = torch.Generator().manual_seed(options.seed * 1000 + epoch)
+        if options.steps_per_epoch:
+            order = torch.randint(
+                len(windows), (steps_per_epoch * options.batch_size,), generator=generator
+            )
+        else:
+            order = torch.randperm(len(windows), generator=generator)
+        losses, began = [], time.monotonic()
+        bar = tqdm(
+            range(steps_per_epoch),
+            desc=f"epoch {epoch + 1}/{options.epochs}",
+            disable=not progress,
+            leave=False,
+        )
+        for step in bar:
+            done = epoch * steps_per_epoch + step
+            for group in optimizer.param_groups:
+                group["lr"] = _learning_rate(options, done / total_steps)
+            chunk = windows[order[step * options.batch_size : (step + 1) * options.batch_size]]
+            if len(chunk) == 0:
+                break
+            if options.compile and len(chunk) < options.batch_size:
+                break
+            loss = batch_loss(
+                train_model,
+                train_data,
+                chunk,
+                options.rollout_steps,
+                generator if options.augment else None,
+                dev,
+            )
+            if not torch.isfinite(loss):
+                raise FloatingPointError(f"training loss is {loss.item()} at epoch {epoch + 1}")
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if options.grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_(parameters, options.grad_clip)
+            optimizer.step()
+            losses.append(loss.item())
+            if step % 20 == 0:
+                bar.set_postfix(loss_cm2=f"{np.mean(losses[-20:]):.4f}")
+        metrics = {
+            "epoch": epoch + 1,
+            "train_loss_cm2": float(np.mean(losses)),
+            "epoch_s": time.monotonic() - began,
+            **validate(model, val_data, options, dev),
+        }
+        history.append(metrics)
+        log(
+            f"epoch {epoch + 1}/{options.epochs}: loss {metrics['train_loss_cm2']:.4f} cm^2, "
+            "validation 1-step average deviation "
+            f"{1000 * metrics['val_one_step_avg_dev_m']:.2f} mm "
+            f"({metrics['epoch_s']:.0f} s)"
+        )
+        save_checkpoint(
+            out_path,
+            CHECKPOINT_KIND,
+            model_config,
+            model,
+            metrics,
+            extra={
+                "options": options_dict,
+                "optimizer": optimizer.state_dict(),
+                "history": history,
+                "epoch": epoch + 1,
+                "data": {
+                    "path": str(data_path),
+                    "train_sequences": train_data.num_sequences,
+                    "validation_sequences": val_data.num_sequences,
+                },
+            },
+        )
+        plot_history(
+            history, out_path.with_suffix(".png"), f"{model_config['model']}: {out_path.name}"
+        )
+    return history[-1] if history else {}

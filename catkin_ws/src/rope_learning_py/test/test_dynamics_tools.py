@@ -1,0 +1,179 @@
+"""train_dynamics, eval_dynamics and bench_dynamics end to end on a tiny dataset made by the real
+simulator (generate_dataset): files, cards, resume, JSON lines, and errors with a non-zero exit."""
+
+import json
+import subprocess
+
+import pytest
+import torch
+
+
+def rosrun(package, tool, *args, timeout=300):
+    return subprocess.run(
+        ["rosrun", package, tool, *map(str, args)], capture_output=True, text=True, timeout=timeout
+    )
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dyn") / "tiny.h5"
+    result = rosrun(
+        "panda_bullet_sim",
+        "generate_dataset",
+        "--kind",
+        "dynamics",
+        "--count",
+        6,
+        "--steps",
+        5,
+        "--shard-size",
+        3,
+        "--no-images",
+        "--seed",
+        5,
+        "--out",
+        out,
+    )
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def trained(dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("trained") / "tiny.pt"
+    result = train(dataset, out)
+    assert result.returncode == 0, result.stderr
+    return out, result
+
+
+def train(dataset, out, *extra):
+    return rosrun(
+        "rope_learning_py",
+        "train_dynamics",
+        "--data",
+        dataset,
+        "--out",
+        out,
+        "--hidden",
+        8,
+        "--epochs",
+        3,
+        "--steps-per-epoch",
+        15,
+        "--batch-size",
+        16,
+        "--learning-rate",
+        0.01,
+        "--validation-fraction",
+        0.5,
+        "--quiet",
+        *extra,
+    )
+
+
+def test_train_writes_checkpoint_curve_and_card_then_resumes(dataset, trained):
+    out, result = trained
+    assert "training bilstm on 3 sequences" in result.stdout
+    assert out.with_suffix(".png").stat().st_size > 1000
+    card = json.loads(out.with_suffix(".json").read_text())
+    assert card["data"]["sequences"] == 6 and card["data"]["seed"] == 5
+    assert card["command"].startswith("train_dynamics --data")
+    assert card["config"]["hidden"] == 8 and card["config"]["model"] == "bilstm"
+    history = torch.load(out, weights_only=True)["history"]
+    assert [h["epoch"] for h in history] == [1, 2, 3]
+    assert history[-1]["train_loss_cm2"] < history[0]["train_loss_cm2"]
+
+    again = train(dataset, out)
+    assert again.returncode == 0, again.stderr
+    assert "resuming" in again.stdout and "after epoch 3 of 3" in again.stdout
+    assert "epoch 1/3" not in again.stdout
+
+    other = train(dataset, out, "--rollout-steps", 2)
+    assert other.returncode != 0
+    assert "was made with config" in other.stderr and "Traceback" not in other.stderr
+
+
+def test_eval_prints_one_json_line_and_writes_csv_and_plot(dataset, trained, tmp_path):
+    mlp = tmp_path / "m.pt"
+    made = train(dataset, mlp, "--model", "mlp")
+    assert made.returncode == 0, made.stderr
+    result = rosrun(
+        "rope_learning_py",
+        "eval_dynamics",
+        "--checkpoint",
+        f"net={trained[0]}",
+        f"mlp={mlp}",
+        "--data",
+        dataset,
+        "--horizon",
+        5,
+        "--json",
+        "--csv",
+        tmp_path / "e.csv",
+        "--plot",
+        tmp_path / "e.png",
+    )
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stdout.splitlines() if line.strip()]
+    assert len(lines) == 1
+    figures = json.loads(lines[0])
+    assert figures["sequences"] == 6 and set(figures["models"]) == {"net", "mlp", "identity"}
+    for name in ("net", "mlp", "identity"):
+        m = figures["models"][name]
+        assert 0.0 <= m["rollout_avg_dev_1_m"] <= m["rollout_max_dev_1_m"]
+        assert m["rollout_avg_dev_5_m"] > 0.0 and m["one_step_avg_dev_m"] > 0.0
+    rows = (tmp_path / "e.csv").read_text().splitlines()
+    assert rows[0].startswith("model,step,avg_dev_mean_m") and len(rows) == 1 + 3 * 5
+    assert (tmp_path / "e.png").stat().st_size > 1000
+
+
+def test_tools_refuse_bad_input_with_a_message(dataset, trained, tmp_path):
+    result = rosrun(
+        "rope_learning_py", "eval_dynamics", "--checkpoint", tmp_path / "none.pt", "--data", dataset
+    )
+    assert result.returncode == 1 and "does not exist" in result.stderr
+    result = rosrun(
+        "rope_learning_py",
+        "eval_dynamics",
+        "--checkpoint",
+        trained[0],
+        "--data",
+        dataset,
+        "--horizon",
+        50,
+    )
+    assert result.returncode == 1 and "horizon is 50, expected 1..5" in result.stderr
+    result = rosrun(
+        "rope_learning_py",
+        "train_dynamics",
+        "--data",
+        tmp_path / "none.h5",
+        "--out",
+        tmp_path / "x.pt",
+    )
+    assert (
+        result.returncode == 1 and "dataset" in result.stderr and "does not exist" in result.stderr
+    )
+    result = train(dataset, tmp_path / "y.pt", "--fraction", 1.5)
+    assert result.returncode == 1 and "fraction is 1.5" in result.stderr
+
+
+def test_bench_reports_network_and_simulator_side_by_side(trained):
+    result = rosrun(
+        "rope_learning_py",
+        "bench_dynamics",
+        "--checkpoint",
+        trained[0],
+        "--sim-actions",
+        5,
+        "--repeats",
+        1,
+        "--json",
+    )
+    assert result.returncode == 0, result.stderr
+    figures = json.loads(result.stdout.strip().splitlines()[-1])
+    assert figures["simulator_ms_per_action"] > 0 and figures["simulator_ms_per_action_after"] > 0
+    m = figures["models"]["tiny"]
+    for batch in (1, 1000, 10000):
+        assert m[f"ms_per_action_batch_{batch}"] > 0
+    assert m["rollout_k990_t10_s"] > 0 and m["speedup_vs_simulator_batch_1000"] > 0
