@@ -10,6 +10,7 @@ from rope_learning.bilstm_dynamics import BiLSTMConfig, BiLSTMDynamics
 from rope_learning.dynamics_baselines import ChainGraphDynamics, MLPDynamics
 from rope_learning.dynamics_features import (
     apply_planar_transform,
+    local_shape,
     node_features,
     random_planar_transform,
 )
@@ -60,7 +61,7 @@ def test_cell_matches_reference_recurrence(symmetric):
     with torch.no_grad():  # larger weights than the initialisation, so ReLU6 clips somewhere
         for p in (model.w_ih, model.w_hh, model.bias):
             p.mul_(4.0)
-    x = torch.randn(1, 6, 5, dtype=torch.float64) * 2.0
+    x = torch.randn(1, 6, model.w_ih.shape[1], dtype=torch.float64) * 2.0
     z_left, z_right = model.passes(x)
     w_ih, w_hh, b = (p.detach().numpy() for p in (model.w_ih, model.w_hh, model.bias))
     xn = x[0].numpy()
@@ -86,6 +87,19 @@ def test_features_mark_only_the_grasped_node():
     assert float(x[0, :, 2:4].abs().sum()) == pytest.approx(1.0, rel=1e-6)
     assert x[1, :, 2:].abs().sum() == 0.0  # a zero displacement: f = 0 too
     np.testing.assert_allclose(x[..., :2].mean(1), 0.0, atol=1e-12)
+
+
+def test_local_shape_is_the_same_read_from_either_end():
+    points = random_rope(2, 4)
+    shape = local_shape(points, 0.02)
+    torch.testing.assert_close(local_shape(points.flip(1), 0.02), shape.flip(1))
+    # A straight rope along x: no curvature, tangent outer product (t_x^2, 0, 0) inside.
+    line = torch.stack(
+        [torch.linspace(0, 0.64, 65, dtype=torch.float64), torch.zeros(65).double()], 1
+    )[None]
+    inner = local_shape(line, 0.01)[0, 1:-1]
+    torch.testing.assert_close(inner[:, :2], torch.zeros(63, 2, dtype=torch.float64))
+    torch.testing.assert_close(inner[:, 2:], torch.tensor([[1.0, 0.0, 0.0]]).double().expand(63, 3))
 
 
 def test_symmetric_model_reverses_with_the_rope():
@@ -132,3 +146,13 @@ def test_planar_transforms_are_rotations_or_reflections():
     assert ((dets - 1).abs() < 1e-5).sum() > 20 and ((dets + 1).abs() < 1e-5).sum() > 20
     v = torch.tensor([[[1.0, 0.0]]]).expand(100, 1, 2)
     np.testing.assert_allclose(apply_planar_transform(t, v)[:, 0], t[:, :, 0], atol=1e-6)
+
+
+def test_a_node_never_steps_farther_than_the_cap():
+    model = MLPDynamics().double()
+    with torch.no_grad():
+        model.net[-1].bias.fill_(100.0)  # 2 m per node, far beyond anything physical
+    points = random_rope(2, 5)
+    moved = model(points, torch.tensor([0, 1]), torch.full((2, 2), 0.02, dtype=torch.float64))
+    steps = (moved - points).norm(dim=-1)
+    np.testing.assert_allclose(steps.detach(), model.config.max_step_m, rtol=1e-9)

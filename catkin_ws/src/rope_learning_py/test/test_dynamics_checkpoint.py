@@ -33,7 +33,9 @@ def test_weights_that_do_not_fit_the_config_are_named(tmp_path):
     small = dynamics_config("bilstm", "cpu", hidden=8)
     net = build_dynamics_model(small)
     save_checkpoint(tmp_path / "m.pt", CHECKPOINT_KIND, dynamics_config("bilstm", "cpu"), net)
-    with pytest.raises(CheckpointError, match=r"wrong shape w_ih \(1, 5, 32\) \(expected"):
+    with pytest.raises(
+        CheckpointError, match=r"wrong shape w_ih \(1, 10, 32\) \(expected \(1, 10, 128\)\)"
+    ):
         load_dynamics(tmp_path / "m.pt")
 
 

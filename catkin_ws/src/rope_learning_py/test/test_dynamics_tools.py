@@ -81,7 +81,7 @@ def test_train_writes_checkpoint_curve_and_card_then_resumes(dataset, trained):
     assert card["config"]["hidden"] == 8 and card["config"]["model"] == "bilstm"
     history = torch.load(out, weights_only=True)["history"]
     assert [h["epoch"] for h in history] == [1, 2, 3]
-    assert history[-1]["train_loss_cm2"] < history[0]["train_loss_cm2"]
+    assert history[-1]["train_loss"] < history[0]["train_loss"]
 
     again = train(dataset, out)
     assert again.returncode == 0, again.stderr

@@ -23,7 +23,7 @@ import torch
 from torch import nn
 from torch.nn.functional import relu6
 
-from rope_learning.dynamics_features import NODE_FEATURES, node_features
+from rope_learning.dynamics_features import feature_count, node_features, step_from_displacement
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,8 @@ class BiLSTMConfig:
     symmetric: bool = True
     position_scale_m: float = 0.25
     action_scale_m: float = 0.02
+    local_features: bool = True
+    max_step_m: float = 0.1
 
     def to_dict(self) -> dict:
         return {"model": "bilstm", **asdict(self)}
@@ -70,13 +72,14 @@ class BiLSTMDynamics(nn.Module):
         passes = 1 if config.symmetric else 2
         h = config.hidden
         bound = 1.0 / math.sqrt(h)
-        self.w_ih = nn.Parameter(torch.empty(passes, NODE_FEATURES, 4 * h).uniform_(-bound, bound))
+        features = feature_count(config.local_features)
+        self.w_ih = nn.Parameter(torch.empty(passes, features, 4 * h).uniform_(-bound, bound))
         self.w_hh = nn.Parameter(torch.empty(passes, h, 4 * h).uniform_(-bound, bound))
         bias = torch.zeros(passes, 4 * h)
         bias[:, h : 2 * h] = 1.0  # forget gates start open
         self.bias = nn.Parameter(bias)
         self.w_out = nn.Parameter(torch.empty(passes, h, 2).uniform_(-0.1 * bound, 0.1 * bound))
-        self.w_in = nn.Linear(NODE_FEATURES, 2)
+        self.w_in = nn.Linear(features, 2)
 
     def passes(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Runs both passes over x (B, N, F); returns z^L and z^R (B, N, H), both in node order."""
@@ -108,6 +111,13 @@ class BiLSTMDynamics(nn.Module):
         the next points (B, 65, 2) metres."""
         cfg = self.config
         x = node_features(
-            points, grasp_node, displacement_m, cfg.position_scale_m, cfg.action_scale_m
+            points,
+            grasp_node,
+            displacement_m,
+            cfg.position_scale_m,
+            cfg.action_scale_m,
+            cfg.local_features,
         )
-        return points + cfg.action_scale_m * self.displacement(x)
+        return step_from_displacement(
+            points, self.displacement(x), cfg.action_scale_m, cfg.max_step_m
+        )

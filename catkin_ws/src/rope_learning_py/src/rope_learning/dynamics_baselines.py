@@ -15,7 +15,12 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
-from rope_learning.dynamics_features import NODE_FEATURES, NUM_NODES, node_features
+from rope_learning.dynamics_features import (
+    NUM_NODES,
+    feature_count,
+    node_features,
+    step_from_displacement,
+)
 
 
 class IdentityDynamics(nn.Module):
@@ -40,6 +45,8 @@ class MLPConfig:
     hidden: tuple[int, ...] = (512, 512)
     position_scale_m: float = 0.25
     action_scale_m: float = 0.02
+    local_features: bool = True
+    max_step_m: float = 0.1
 
     def to_dict(self) -> dict:
         return {"model": "mlp", **asdict(self), "hidden": list(self.hidden)}
@@ -61,23 +68,32 @@ class MLPDynamics(nn.Module):
         super().__init__()
         config = config or MLPConfig()
         self.config = config
-        self.net = _mlp([NUM_NODES * NODE_FEATURES, *config.hidden, NUM_NODES * 2])
+        self.net = _mlp(
+            [NUM_NODES * feature_count(config.local_features), *config.hidden, NUM_NODES * 2]
+        )
 
     def forward(self, points, grasp_node, displacement_m):
         cfg = self.config
         x = node_features(
-            points, grasp_node, displacement_m, cfg.position_scale_m, cfg.action_scale_m
+            points,
+            grasp_node,
+            displacement_m,
+            cfg.position_scale_m,
+            cfg.action_scale_m,
+            cfg.local_features,
         )
         y = self.net(x.reshape(x.shape[0], -1)).reshape(points.shape)
-        return points + cfg.action_scale_m * y
+        return step_from_displacement(points, y, cfg.action_scale_m, cfg.max_step_m)
 
 
 @dataclass(frozen=True)
 class ChainGraphConfig:
-    hidden: int = 64
+    hidden: int = 32
     rounds: int = 8
     position_scale_m: float = 0.25
     action_scale_m: float = 0.02
+    local_features: bool = True
+    max_step_m: float = 0.1
 
     def to_dict(self) -> dict:
         return {"model": "chain_graph", **asdict(self)}
@@ -93,7 +109,7 @@ class ChainGraphDynamics(nn.Module):
         config = config or ChainGraphConfig()
         self.config = config
         h = config.hidden
-        self.encoder = _mlp([NODE_FEATURES, h, h])
+        self.encoder = _mlp([feature_count(config.local_features), h, h])
         self.edge = _mlp([2 * h + 2, h, h])
         self.update = _mlp([2 * h, h, h])
         self.decoder = _mlp([h, h, 2])
@@ -101,7 +117,12 @@ class ChainGraphDynamics(nn.Module):
     def forward(self, points, grasp_node, displacement_m):
         cfg = self.config
         x = node_features(
-            points, grasp_node, displacement_m, cfg.position_scale_m, cfg.action_scale_m
+            points,
+            grasp_node,
+            displacement_m,
+            cfg.position_scale_m,
+            cfg.action_scale_m,
+            cfg.local_features,
         )
         h = self.encoder(x)
         p = x[..., :2]
@@ -113,4 +134,4 @@ class ChainGraphDynamics(nn.Module):
             messages[:, 1:] = messages[:, 1:] + to_next
             messages[:, :-1] = messages[:, :-1] + to_prev
             h = h + self.update(torch.cat([h, messages], -1))
-        return points + cfg.action_scale_m * self.decoder(h)
+        return step_from_displacement(points, self.decoder(h), cfg.action_scale_m, cfg.max_step_m)

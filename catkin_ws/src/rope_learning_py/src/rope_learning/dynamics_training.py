@@ -2,8 +2,11 @@
 multi-step rollout loss, validation every epoch, a checkpoint every epoch that an interrupted run
 resumes from, and a loss-curve PNG.
 
-Loss: the mean over nodes of the squared distance between the predicted and the recorded next
-position, in cm^2; with ``rollout_steps`` R > 1, the model is rolled R steps through the recorded
+Loss (``loss``): ``mse``, the mean over nodes of the squared distance between the predicted and the
+recorded next position in cm^2 (the paper's), or ``distance``, the mean over nodes of the distance
+itself in cm (smoothed within 0.1 mm of zero): the average deviation, the metric the evaluation
+reports, which does not let the many nodes far from the grasp that barely move carry small
+errors for free. With ``rollout_steps`` R > 1, the model is rolled R steps through the recorded
 actions from its own predictions and the loss is averaged over the R steps.
 """
 
@@ -49,6 +52,7 @@ class TrainOptions:
     final_learning_rate_fraction: float = 0.05  # cosine decay to this fraction of the start
     weight_decay: float = 0.0
     rollout_steps: int = 1
+    loss: str = "mse"  # or "distance"
     fraction: float = 1.0
     validation_fraction: float = 0.1
     validation_windows: int = 20000  # one-step validation on at most this many steps
@@ -69,11 +73,25 @@ class TrainOptions:
             raise ValueError(
                 f"{source}: unknown training option(s) {unknown}; known: {sorted(known)}"
             )
-        return cls(**values)
+        options = cls(**values)
+        if options.loss not in LOSSES:
+            raise ValueError(
+                f"{source}: loss is {options.loss!r}, expected one of {sorted(LOSSES)}"
+            )
+        return options
 
 
-def step_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+def mse_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return (((predicted - target) / CM) ** 2).sum(-1).mean()
+
+
+def distance_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    squared = (((predicted - target) / CM) ** 2).sum(-1)
+    return (squared + 0.01**2).sqrt().mean()
+
+
+LOSSES = {"mse": mse_loss, "distance": distance_loss}
+LOSS_UNITS = {"mse": "cm^2", "distance": "cm"}
 
 
 def batch_loss(
@@ -83,6 +101,7 @@ def batch_loss(
     rollout_steps: int,
     generator: torch.Generator | None,
     device: torch.device,
+    loss: str = "mse",
 ) -> torch.Tensor:
     seq, first = windows[:, 0], windows[:, 1]
     steps = first[:, None] + torch.arange(rollout_steps)[None]
@@ -95,7 +114,7 @@ def batch_loss(
         deltas = apply_planar_transform(transform, deltas)
     states, nodes, deltas = states.to(device), nodes.to(device), deltas.to(device)
     predicted = rollout(model, states[:, 0], nodes, deltas)
-    return step_loss(predicted, states[:, 1:])
+    return LOSSES[loss](predicted, states[:, 1:])
 
 
 @torch.no_grad()
@@ -144,10 +163,10 @@ def plot_history(history: list[dict[str, float]], path: pathlib.Path, title: str
 
     epochs = [h["epoch"] for h in history]
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    ax[0].plot(epochs, [h["train_loss_cm2"] for h in history], "o-")
+    ax[0].plot(epochs, [h["train_loss"] for h in history], "o-")
     ax[0].set_yscale("log")
     ax[0].set_xlabel("epoch")
-    ax[0].set_ylabel("training loss (cm$^2$)")
+    ax[0].set_ylabel("training loss")
     ax[1].plot(epochs, [1000 * h["val_one_step_avg_dev_m"] for h in history], "o-", label="1 step")
     key = next((k for k in history[-1] if k.startswith("val_rollout_")), None)
     if key:
@@ -182,9 +201,13 @@ def train_dynamics(
     resume: bool = True,
     progress: bool = True,
     log: Callable[[str], None] = print,
+    init_path: str | pathlib.Path | None = None,
 ) -> dict[str, Any]:
     """Trains a model and writes ``out_path`` (the checkpoint, rewritten every epoch) and
     ``out_path`` with suffix .png (the loss curves). Returns the final metrics.
+
+    ``init_path``: start from the weights of another checkpoint of the same config (for example a
+    one-step run continued with a rollout loss); its name goes into the checkpoint.
 
     When ``out_path`` holds a checkpoint of the same config and options (and ``resume``), training
     continues after its last finished epoch; a different config or options is an error."""
@@ -199,7 +222,17 @@ def train_dynamics(
     train_data, val_data = data.subset(train_index), data.subset(val_index)
     if len(val_index) == 0:
         val_data = train_data
-    model = build_dynamics_model(model_config).to(dev)
+    model = build_dynamics_model(model_config)
+    if init_path is not None:
+        init = read_checkpoint(init_path, CHECKPOINT_KIND)
+        if init["config"] != model_config:
+            raise CheckpointError(
+                f"--init checkpoint {init_path} has config {init['config']}, this run has "
+                f"{model_config}"
+            )
+        load_weights(init_path, model, init["state_dict"])
+        log(f"starting from the weights of {init_path}")
+    model = model.to(dev)
     parameters = list(model.parameters())
     if not parameters:
         raise ValueError(f"model {model_config['model']!r} has nothing to train")
@@ -267,6 +300,7 @@ def train_dynamics(
                 options.rollout_steps,
                 generator if options.augment else None,
                 dev,
+                options.loss,
             )
             if not torch.isfinite(loss):
                 raise FloatingPointError(f"training loss is {loss.item()} at epoch {epoch + 1}")
@@ -277,16 +311,17 @@ def train_dynamics(
             optimizer.step()
             losses.append(loss.item())
             if step % 20 == 0:
-                bar.set_postfix(loss_cm2=f"{np.mean(losses[-20:]):.4f}")
+                bar.set_postfix(loss=f"{np.mean(losses[-20:]):.4f}")
         metrics = {
             "epoch": epoch + 1,
-            "train_loss_cm2": float(np.mean(losses)),
+            "train_loss": float(np.mean(losses)),
             "epoch_s": time.monotonic() - began,
             **validate(model, val_data, options, dev),
         }
         history.append(metrics)
         log(
-            f"epoch {epoch + 1}/{options.epochs}: loss {metrics['train_loss_cm2']:.4f} cm^2, "
+            f"epoch {epoch + 1}/{options.epochs}: {options.loss} loss {metrics['train_loss']:.4f} "
+            f"{LOSS_UNITS[options.loss]}, "
             "validation 1-step average deviation "
             f"{1000 * metrics['val_one_step_avg_dev_m']:.2f} mm "
             f"({metrics['epoch_s']:.0f} s)"
@@ -306,6 +341,7 @@ def train_dynamics(
                     "path": str(data_path),
                     "train_sequences": train_data.num_sequences,
                     "validation_sequences": val_data.num_sequences,
+                    "init": str(init_path) if init_path else None,
                 },
             },
         )

@@ -1,0 +1,55 @@
+#!/usr/bin/env bash
+# The dynamics results of this package's README, end to end and resumable (every step continues
+# where an interrupted run stopped): datasets, the shipped bi-LSTM, the baselines trained the same
+# way, the evaluation on held-out sequences, the data-efficiency study and the benchmark.
+#
+#   rosrun rope_learning_py dynamics_experiments.sh [DATA_DIR] [RUN_DIR]
+#
+# Defaults: DATA_DIR=data, RUN_DIR=runs/dynamics (relative to the repository root). About 1.5 hours
+# on 2 CPU cores. The shipped model is written to models/dynamics_cpu.pt.
+set -euo pipefail
+ROOT="$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")/../../../.." && pwd)"
+cd "$ROOT"
+DATA="${1:-data}"
+RUNS="${2:-runs/dynamics}"
+CONFIGS=catkin_ws/src/rope_learning_py/config
+mkdir -p "$DATA" "$RUNS"
+step() { printf '\n[dynamics_experiments] %s\n' "$*"; }
+
+step "datasets: 3 000 training sequences (seed 1) and 300 held-out ones (seed 1001), 100 actions each"
+rosrun panda_bullet_sim generate_dataset --kind dynamics --count 3000 --steps 100 --no-images \
+  --jobs 2 --seed 1 --out "$DATA/dynamics.h5"
+rosrun panda_bullet_sim generate_dataset --kind dynamics --count 300 --steps 100 --no-images \
+  --jobs 2 --seed 1001 --out "$DATA/dynamics_test.h5"
+
+# Every learned model: phase 1 with the one-step loss, phase 2 with the 6-step rollout loss from
+# the phase-1 weights. MODEL, OUT and extra flags for both phases.
+two_phases() {
+  local model=$1 out=$2
+  shift 2
+  rosrun rope_learning_py train_dynamics --config "$CONFIGS/dynamics_cpu.yaml" --model "$model" \
+    --data "$DATA/dynamics.h5" --out "$RUNS/${model}_one_step.pt" "$@"
+  rosrun rope_learning_py train_dynamics --config "$CONFIGS/dynamics_cpu_rollout.yaml" \
+    --model "$model" --init "$RUNS/${model}_one_step.pt" --data "$DATA/dynamics.h5" --out "$out" "$@"
+}
+
+step "bi-LSTM, cpu preset (the shipped model)"
+two_phases bilstm models/dynamics_cpu.pt
+step "MLP baseline, the same recipe"
+two_phases mlp "$RUNS/mlp.pt"
+step "graph-network baseline: 3 epochs of 250 steps in each phase (its steps cost 3 times more)"
+two_phases chain_graph "$RUNS/chain_graph.pt" --epochs 3 --steps-per-epoch 250
+
+step "evaluation on the held-out sequences, horizon 50"
+rosrun rope_learning_py eval_dynamics --checkpoint bilstm=models/dynamics_cpu.pt \
+  "bilstm_one_step=$RUNS/bilstm_one_step.pt" "mlp=$RUNS/mlp.pt" "chain_graph=$RUNS/chain_graph.pt" \
+  --data "$DATA/dynamics_test.h5" --horizon 50 --csv "$RUNS/eval_h50.csv" \
+  --plot "$RUNS/eval_h50.png" | tee "$RUNS/eval_h50.txt"
+
+step "data efficiency: bi-LSTM and MLP on 1, 3, 10, 30, 100 % of the training sequences"
+rosrun rope_learning_py dynamics_data_efficiency --data "$DATA/dynamics.h5" \
+  --test "$DATA/dynamics_test.h5" --out-dir "$RUNS/data_efficiency" --epochs 3 --steps-per-epoch 300
+
+step "benchmark: network against simulator, and the planner's K = 990, T = 10 request"
+rosrun rope_learning_py bench_dynamics --checkpoint models/dynamics_cpu.pt --preset paper \
+  | tee "$RUNS/bench.txt"
