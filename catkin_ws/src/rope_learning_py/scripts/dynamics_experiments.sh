@@ -40,11 +40,14 @@ two_phases mlp "$RUNS/mlp.pt"
 step "graph-network baseline: 3 epochs of 250 steps in each phase (its steps cost 3 times more)"
 two_phases chain_graph "$RUNS/chain_graph.pt" --epochs 3 --steps-per-epoch 250
 
-step "evaluation on the held-out sequences, horizon 50"
+step "evaluation on the held-out sequences, horizon 50 (the plot without the phase-1 model, which diverges)"
 rosrun rope_learning_py eval_dynamics --checkpoint bilstm=models/dynamics_cpu.pt \
-  "bilstm_one_step=$RUNS/bilstm_one_step.pt" "mlp=$RUNS/mlp.pt" "chain_graph=$RUNS/chain_graph.pt" \
+  "mlp=$RUNS/mlp.pt" "chain_graph=$RUNS/chain_graph.pt" \
   --data "$DATA/dynamics_test.h5" --horizon 50 --csv "$RUNS/eval_h50.csv" \
   --plot "$RUNS/eval_h50.png" | tee "$RUNS/eval_h50.txt"
+rosrun rope_learning_py eval_dynamics --checkpoint "bilstm_one_step=$RUNS/bilstm_one_step.pt" \
+  --no-identity --data "$DATA/dynamics_test.h5" --horizon 50 --csv "$RUNS/eval_h50_one_step.csv" \
+  --plot "$RUNS/eval_h50_one_step.png" | tee "$RUNS/eval_h50_one_step.txt"
 
 step "data efficiency: bi-LSTM and MLP on 1, 3, 10, 30, 100 % of the training sequences"
 rosrun rope_learning_py dynamics_data_efficiency --data "$DATA/dynamics.h5" \

@@ -48,12 +48,17 @@ PRESETS = {
 
 
 def relu6_lstm_step(
-    gates_x: torch.Tensor, h: torch.Tensor, c: torch.Tensor, w_hh: torch.Tensor
+    x: torch.Tensor, h: torch.Tensor, c: torch.Tensor, w_x: torch.Tensor, w_hh: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """One ReLU6 LSTM step for D passes at once: gates_x (D, B, 4H) is W_x x + b, h and c (D, B, H),
-    w_hh (D, H, 4H). Returns (h, c)."""
+    """One ReLU6 LSTM step for D passes at once: x (D, B, F + 1) with a last column of ones,
+    h and c (D, B, H), w_x (D, F + 1, 4H) the input weights with the bias as last row,
+    w_hh (D, H, 4H). Returns (h, c).
+
+    The input projection is done here, step by step, rather than for all nodes up front: for the
+    planner's batches the up-front (2, B, N, 4H) tensor is tens of MB that every step then reads
+    strided, which costs more than these small matrix products."""
     hidden = h.shape[-1]
-    gates = torch.baddbmm(gates_x, h, w_hh)
+    gates = torch.bmm(x, w_x).baddbmm_(h, w_hh)
     sig = torch.sigmoid(gates[..., : 3 * hidden])  # i, f, o in one call: the step is memory-bound
     c = torch.addcmul(
         sig[..., hidden : 2 * hidden] * c, sig[..., :hidden], relu6(gates[..., 3 * hidden :])
@@ -81,28 +86,47 @@ class BiLSTMDynamics(nn.Module):
         self.w_out = nn.Parameter(torch.empty(passes, h, 2).uniform_(-0.1 * bound, 0.1 * bound))
         self.w_in = nn.Linear(features, 2)
 
+    def _weights(self):
+        w_x = torch.cat([self.w_ih, self.bias[:, None, :]], 1)  # bias as the last input row
+        w_hh, w_out = self.w_hh, self.w_out
+        if self.config.symmetric:
+            w_x, w_hh, w_out = (w.expand(2, -1, -1) for w in (w_x, w_hh, w_out))
+        return w_x, w_hh, w_out
+
+    def _sequences(self, x: torch.Tensor) -> torch.Tensor:
+        """(N, 2, B, F + 1): at step i, pass 0 reads node i and pass 1 reads node N-1-i."""
+        ones = x.new_ones(x.shape[0], x.shape[1], 1)
+        x1 = torch.cat([x, ones], -1)
+        return torch.stack([x1, x1.flip(1)]).permute(2, 0, 1, 3).contiguous()
+
     def passes(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Runs both passes over x (B, N, F); returns z^L and z^R (B, N, H), both in node order."""
         batch, nodes, _ = x.shape
-        sequences = torch.stack([x, x.flip(1)])  # pass 0 reads 0..N-1, pass 1 reads N-1..0
-        w_ih, w_hh, bias = self.w_ih, self.w_hh, self.bias
-        if self.config.symmetric:
-            w_ih, w_hh, bias = w_ih.expand(2, -1, -1), w_hh.expand(2, -1, -1), bias.expand(2, -1)
-        gates_x = torch.einsum("dbnf,dfg->dbng", sequences, w_ih) + bias[:, None, None, :]
+        sequences = self._sequences(x)
+        w_x, w_hh, _ = self._weights()
         h = x.new_zeros(2, batch, self.config.hidden)
         c = torch.zeros_like(h)
         outputs = []
         for i in range(nodes):
-            h, c = relu6_lstm_step(gates_x[:, :, i], h, c, w_hh)
+            h, c = relu6_lstm_step(sequences[i], h, c, w_x, w_hh)
             outputs.append(h)
         z = torch.stack(outputs, dim=2)  # (2, B, N, H)
         return z[0], z[1].flip(1)
 
     def displacement(self, x: torch.Tensor) -> torch.Tensor:
-        """y (B, N, 2): each node's displacement in units of action_scale_m."""
-        z_left, z_right = self.passes(x)
-        w_left, w_right = self.w_out[0], self.w_out[-1]
-        return z_left @ w_left + z_right @ w_right + self.w_in(x)
+        """y (B, N, 2): each node's displacement in units of action_scale_m. The two passes' terms
+        are accumulated step by step (the hidden states are never stored)."""
+        batch, nodes, _ = x.shape
+        sequences = self._sequences(x)
+        w_x, w_hh, w_out = self._weights()
+        h = x.new_zeros(2, batch, self.config.hidden)
+        c = torch.zeros_like(h)
+        terms = []
+        for i in range(nodes):
+            h, c = relu6_lstm_step(sequences[i], h, c, w_x, w_hh)
+            terms.append(torch.bmm(h, w_out))  # (2, B, 2): w_L z^L_i and w_R z^R_(N-1-i)
+        terms = torch.stack(terms, dim=2)  # (2, B, N, 2)
+        return terms[0] + terms[1].flip(1) + self.w_in(x)
 
     def forward(
         self, points: torch.Tensor, grasp_node: torch.Tensor, displacement_m: torch.Tensor
