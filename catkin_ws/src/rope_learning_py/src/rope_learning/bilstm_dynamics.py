@@ -23,7 +23,7 @@ import torch
 from torch import nn
 from torch.nn.functional import relu6
 
-from rope_learning.dynamics_features import feature_count, node_features, step_from_displacement
+from rope_learning.dynamics_features import feature_count, features_for, step_from_displacement
 
 
 @dataclass(frozen=True)
@@ -134,14 +134,7 @@ class BiLSTMDynamics(nn.Module):
         """points (B, 65, 2) metres, grasp_node (B,) int, displacement_m (B, 2) metres ->
         the next points (B, 65, 2) metres."""
         cfg = self.config
-        x = node_features(
-            points,
-            grasp_node,
-            displacement_m,
-            cfg.position_scale_m,
-            cfg.action_scale_m,
-            cfg.local_features,
-        )
+        x = features_for(cfg, points, grasp_node, displacement_m)
         return step_from_displacement(
             points, self.displacement(x), cfg.action_scale_m, cfg.max_step_m
         )

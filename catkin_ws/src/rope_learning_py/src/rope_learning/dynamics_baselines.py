@@ -18,7 +18,7 @@ from torch import nn
 from rope_learning.dynamics_features import (
     NUM_NODES,
     feature_count,
-    node_features,
+    features_for,
     step_from_displacement,
 )
 
@@ -74,14 +74,7 @@ class MLPDynamics(nn.Module):
 
     def forward(self, points, grasp_node, displacement_m):
         cfg = self.config
-        x = node_features(
-            points,
-            grasp_node,
-            displacement_m,
-            cfg.position_scale_m,
-            cfg.action_scale_m,
-            cfg.local_features,
-        )
+        x = features_for(cfg, points, grasp_node, displacement_m)
         y = self.net(x.reshape(x.shape[0], -1)).reshape(points.shape)
         return step_from_displacement(points, y, cfg.action_scale_m, cfg.max_step_m)
 
@@ -116,14 +109,7 @@ class ChainGraphDynamics(nn.Module):
 
     def forward(self, points, grasp_node, displacement_m):
         cfg = self.config
-        x = node_features(
-            points,
-            grasp_node,
-            displacement_m,
-            cfg.position_scale_m,
-            cfg.action_scale_m,
-            cfg.local_features,
-        )
+        x = features_for(cfg, points, grasp_node, displacement_m)
         h = self.encoder(x)
         p = x[..., :2]
         # Directed edges i -> i+1 and i+1 -> i, with the relative position of the sender.

@@ -65,6 +65,19 @@ def node_features(
     return torch.cat(parts, dim=-1)
 
 
+def features_for(config, points, grasp_node, displacement_m) -> torch.Tensor:
+    """node_features with a model config's scales and feature choice (position_scale_m,
+    action_scale_m, local_features)."""
+    return node_features(
+        points,
+        grasp_node,
+        displacement_m,
+        config.position_scale_m,
+        config.action_scale_m,
+        config.local_features,
+    )
+
+
 def step_from_displacement(
     points: torch.Tensor, y: torch.Tensor, action_scale_m: float, max_step_m: float
 ) -> torch.Tensor:
