@@ -99,8 +99,11 @@ class BiLSTMDynamics(nn.Module):
         x1 = torch.cat([x, ones], -1)
         return torch.stack([x1, x1.flip(1)]).permute(2, 0, 1, 3).contiguous()
 
-    def passes(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Runs both passes over x (B, N, F); returns z^L and z^R (B, N, H), both in node order."""
+    def _scan(self, x: torch.Tensor, head: torch.Tensor | None = None) -> torch.Tensor:
+        """Runs both passes over x (B, N, F) in step order. Returns the hidden states (2, B, N, H),
+        or with ``head`` (2, H, K) each state times it, (2, B, N, K), without keeping the states.
+        Index 1 along the last-but-two axis is the pass's step, so pass 1 is in reverse node
+        order."""
         batch, nodes, _ = x.shape
         sequences = self._sequences(x)
         w_x, w_hh, _ = self._weights()
@@ -109,23 +112,18 @@ class BiLSTMDynamics(nn.Module):
         outputs = []
         for i in range(nodes):
             h, c = relu6_lstm_step(sequences[i], h, c, w_x, w_hh)
-            outputs.append(h)
-        z = torch.stack(outputs, dim=2)  # (2, B, N, H)
+            outputs.append(h if head is None else torch.bmm(h, head))
+        return torch.stack(outputs, dim=2)
+
+    def passes(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Runs both passes over x (B, N, F); returns z^L and z^R (B, N, H), both in node order."""
+        z = self._scan(x)
         return z[0], z[1].flip(1)
 
     def displacement(self, x: torch.Tensor) -> torch.Tensor:
         """y (B, N, 2): each node's displacement in units of action_scale_m. The two passes' terms
-        are accumulated step by step (the hidden states are never stored)."""
-        batch, nodes, _ = x.shape
-        sequences = self._sequences(x)
-        w_x, w_hh, w_out = self._weights()
-        h = x.new_zeros(2, batch, self.config.hidden)
-        c = torch.zeros_like(h)
-        terms = []
-        for i in range(nodes):
-            h, c = relu6_lstm_step(sequences[i], h, c, w_x, w_hh)
-            terms.append(torch.bmm(h, w_out))  # (2, B, 2): w_L z^L_i and w_R z^R_(N-1-i)
-        terms = torch.stack(terms, dim=2)  # (2, B, N, 2)
+        w_L z^L_i and w_R z^R_i are formed step by step (the hidden states are never stored)."""
+        terms = self._scan(x, self._weights()[2])  # (2, B, N, 2)
         return terms[0] + terms[1].flip(1) + self.w_in(x)
 
     def forward(
