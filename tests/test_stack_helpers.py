@@ -55,6 +55,20 @@ def read_until(proc: subprocess.Popen, marker: str, timeout_s: float) -> str:
     pytest.fail(f"no '{marker}' within {timeout_s} s; output:\n{''.join(seen)}")
 
 
+def finish(proc: subprocess.Popen, run_dir: pathlib.Path, timeout_s: float) -> str:
+    """The script's output once it exits; on a timeout, fail with its output and the node logs."""
+    try:
+        output, _ = proc.communicate(timeout=timeout_s)
+        return output
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        output, _ = proc.communicate()
+        logs = "".join(
+            f"--- {log.name}\n{log.read_text()[-2000:]}\n" for log in sorted((run_dir / "logs").glob("*.log"))
+        )
+        pytest.fail(f"the script did not exit within {timeout_s} s; output:\n{output}\n{logs}")
+
+
 def recorded_pids(run_dir: pathlib.Path) -> dict[str, int]:
     rows = (line.split() for line in (run_dir / "pids").read_text().splitlines())
     return {name: int(pid) for pid, name in rows}
@@ -92,7 +106,8 @@ stack_idle
     assert master_online(port)
 
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C
-    output, _ = proc.communicate(timeout=30)
+    # Stopping escalates SIGINT -> SIGTERM -> SIGKILL with 5 s per step and process: allow for all.
+    output = finish(proc, tmp_path, 60)
     assert proc.returncode == 130, output
     assert "stopped relay" in output and "stopped roscore" in output
     assert output.index("stopped relay") < output.index("stopped roscore")

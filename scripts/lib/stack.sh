@@ -130,6 +130,6 @@ stack_stop_all() {
       while _stack_group_alive "$pgid" && [ "$tries" -lt 50 ]; do sleep 0.1; tries=$((tries + 1)); done
       _stack_group_alive "$pgid" || break
     done
-    stack_log "stopped ${STACK_NAMES[$i]}"
+    stack_log "stopped ${STACK_NAMES[$i]} (last signal: $signal)"
   done
 }
