@@ -64,7 +64,8 @@ def finish(proc: subprocess.Popen, run_dir: pathlib.Path, timeout_s: float) -> s
         os.killpg(proc.pid, signal.SIGKILL)
         output, _ = proc.communicate()
         logs = "".join(
-            f"--- {log.name}\n{log.read_text()[-2000:]}\n" for log in sorted((run_dir / "logs").glob("*.log"))
+            f"--- {log.name}\n{log.read_text()[-2000:]}\n"
+            for log in sorted((run_dir / "logs").glob("*.log"))
         )
         pytest.fail(f"the script did not exit within {timeout_s} s; output:\n{output}\n{logs}")
 

@@ -12,10 +12,12 @@ catkin_package(CATKIN_DEPENDS rospy rope_msgs rope_common sensor_msgs cv_bridge)
 
 catkin_install_python(
   PROGRAMS nodes/dynamics_server scripts/train_dynamics scripts/eval_dynamics scripts/bench_dynamics
-    scripts/dynamics_data_efficiency
+    scripts/dynamics_data_efficiency nodes/perception_node scripts/train_perception
+    scripts/eval_perception scripts/estimate_image scripts/bench_perception
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
   add_rostest(test/dynamics_server.test)
+  add_rostest(test/perception_node.test)
 endif()

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Reproduces the shipped perception models and the README's table: data, training (resumable:
+# run it again after an interruption), evaluation on fresh test images.
+#   bash catkin_ws/src/rope_learning_py/scripts/perception_experiments.sh   (from the repository root)
+set -euo pipefail
+cfg=catkin_ws/src/rope_learning_py/config
+mkdir -p data runs/perception
+rosrun panda_bullet_sim generate_dataset --kind perception --count 11000 --seed 1 --out data/perception.h5 --jobs 2
+rosrun panda_bullet_sim generate_dataset --kind perception --count 1000 --seed 2001 --out data/perception_test.h5 --jobs 2
+for model in perception_cpu perception_direct_cpu; do
+  rosrun rope_learning_py train_perception --config "$cfg/$model.yaml" --data data/perception.h5 \
+    --out "runs/perception/$model.pt" --threads 2
+done
+for model in perception_cpu perception_direct_cpu; do
+  for split in train test; do
+    if [ "$split" = train ]; then data=data/perception_00000.h5; else data=data/perception_test.h5; fi
+    rosrun rope_learning_py eval_perception --checkpoint "runs/perception/$model.pt" --data "$data" \
+      --json --overlays "runs/perception/overlays_${model}_$split" | tee "runs/perception/eval_${model}_$split.json"
+  done
+done
+rosrun rope_learning_py bench_perception --json | tee runs/perception/bench.json

@@ -1,0 +1,119 @@
+"""Perception data: the simulator's HDF5 files (``generate_dataset --kind perception``) in memory,
+splits by shard file, and the label-preserving augmentations (the eight flips and quarter turns of
+the square image, with the points moved the same way).
+
+Images stay uint8 (B, 224, 224, 3); points are in the network's normalised image coordinates.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from dataclasses import dataclass
+
+import h5py
+import numpy as np
+import torch
+
+from rope_common.topdown_camera import TopDownCamera
+
+IMAGE_SIZE = 224
+
+
+@dataclass
+class PerceptionData:
+    images: torch.Tensor  # uint8 (N, 224, 224, 3)
+    points: torch.Tensor  # float32 (N, 65, 2), normalised image coordinates
+    camera: TopDownCamera
+    shard_size: int
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+    def subset(self, index: np.ndarray | torch.Tensor) -> PerceptionData:
+        index = torch.as_tensor(index, dtype=torch.long)
+        return PerceptionData(self.images[index], self.points[index], self.camera, self.shard_size)
+
+
+def load_perception(path: str | pathlib.Path, limit: int | None = None) -> PerceptionData:
+    """Reads a perception file (or the virtual file joining its shards); ``limit`` keeps the first
+    items. Raises ValueError naming the file and the field when it is not one."""
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise ValueError(f"data file {path} does not exist")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as error:
+        raise ValueError(f"data file {path} cannot be read as HDF5: {error}") from error
+    with f:
+        for key in ("images", "states"):
+            if key not in f:
+                raise ValueError(f"data file {path} has no '{key}' dataset")
+        images, states = f["images"], f["states"]
+        if images.ndim != 4 or images.shape[1:] != (IMAGE_SIZE, IMAGE_SIZE, 3):
+            raise ValueError(
+                f"data file {path}: images has shape {images.shape}, expected "
+                f"(N, {IMAGE_SIZE}, {IMAGE_SIZE}, 3) (a dynamics file? use --kind perception)"
+            )
+        if states.ndim != 3 or states.shape[1:] != (65, 2):
+            raise ValueError(
+                f"data file {path}: states has shape {states.shape}, expected (N, 65, 2)"
+            )
+        count = len(images) if limit is None else min(limit, len(images))
+        workspace = float(f.attrs.get("camera_workspace_m", 1.0))
+        size = int(f.attrs.get("camera_size_px", IMAGE_SIZE))
+        if size != IMAGE_SIZE:
+            raise ValueError(f"data file {path}: camera_size_px is {size}, expected {IMAGE_SIZE}")
+        shard_size = int(f.attrs.get("shard_size", count))
+        image_array = np.empty((count, IMAGE_SIZE, IMAGE_SIZE, 3), np.uint8)
+        for first in range(0, count, 1000):
+            image_array[first : first + 1000] = images[first : min(first + 1000, count)]
+        state_array = np.asarray(states[:count], np.float32)
+    camera = TopDownCamera(workspace, IMAGE_SIZE)
+    points = camera.table_to_normalized(torch.from_numpy(state_array))
+    return PerceptionData(torch.from_numpy(image_array), points.float(), camera, shard_size)
+
+
+def split_by_file(
+    count: int, shard_size: int, validation_shards: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Training and validation indices: the last ``validation_shards`` shard files validate."""
+    shards = max(1, -(-count // max(1, shard_size)))
+    if validation_shards >= shards:
+        raise ValueError(
+            f"validation_shards is {validation_shards}, but the data has only {shards} "
+            "shard file(s)"
+        )
+    boundary = (shards - validation_shards) * shard_size if validation_shards > 0 else count
+    index = np.arange(count)
+    return index[:boundary], index[boundary:]
+
+
+def dihedral(
+    images: torch.Tensor, points: torch.Tensor, op: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """One of the 8 symmetries of the square (op 0..7: ``op % 4`` quarter turns counter-clockwise
+    as seen on screen, then a left-right flip when ``op >= 4``) applied to images (B, H, W, 3) and
+    normalised points (B, N, 2) alike."""
+    turns, flip = op % 4, op >= 4
+    if turns:
+        images = torch.rot90(images, turns, dims=(1, 2))
+        for _ in range(turns):
+            # A counter-clockwise quarter turn on screen (y down): (x, y) -> (y, -x).
+            points = torch.stack([points[..., 1], -points[..., 0]], -1)
+    if flip:
+        images = images.flip(2)
+        points = torch.stack([-points[..., 0], points[..., 1]], -1)
+    return images, points
+
+
+def augment_batch(
+    images: torch.Tensor, points: torch.Tensor, generator: torch.Generator
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Each image of the batch through a random one of the 8 symmetries."""
+    ops = torch.randint(8, (len(images),), generator=generator)
+    out_images, out_points = images.clone(), points.clone()
+    for op in range(1, 8):
+        chosen = (ops == op).nonzero().flatten()
+        if len(chosen):
+            out_images[chosen], out_points[chosen] = dihedral(images[chosen], points[chosen], op)
+    return out_images, out_points

@@ -1,0 +1,349 @@
+"""Training and evaluation of the perception networks.
+
+Loss: the mean over the network's levels (9, 17, 33 and 65 points for coarse to fine, 65 for the
+direct baseline) of the direction-agnostic mean squared point error in normalised image
+coordinates, each level against the true chain subsampled to its points. Adam with a cosine decay
+of the learning rate, the eight symmetries of the square as augmentation, a validation on held-out
+shard files after every epoch, and a checkpoint every epoch that an interrupted run resumes from.
+
+Metrics (paper Table I): ``rms_m``, the root mean square over all points of all images of the
+point error in metres under the better ordering per image; ``mean_dev_m`` and ``max_dev_m``, the
+mean over images of the average and of the largest point error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import pathlib
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from rope_learning.checkpoints import (
+    CheckpointError,
+    load_weights,
+    read_checkpoint,
+    save_checkpoint,
+)
+from rope_learning.perception_data import (
+    PerceptionData,
+    augment_batch,
+    load_perception,
+    split_by_file,
+)
+from rope_learning.perception_model import (
+    PerceptionNet,
+    levels_loss,
+    load_backbone_weights,
+    normalize_images,
+    orient_like,
+    perception_config,
+)
+
+CHECKPOINT_KIND = "perception"
+
+
+@dataclass
+class PerceptionTrainOptions:
+    epochs: int = 20
+    batch_size: int = 32
+    learning_rate: float = 1e-3
+    final_learning_rate_fraction: float = 0.02
+    weight_decay: float = 0.0
+    validation_shards: int = 1
+    validation_images: int = 1000
+    limit: int = 0  # 0: every image of the file; else its first ``limit`` (for tiny runs)
+    augment: bool = True
+    grad_clip: float = 5.0
+    seed: int = 0
+    threads: int = 0  # 0: torch's default
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any], source: str = "options") -> PerceptionTrainOptions:
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(
+                f"{source}: unknown training option(s) {unknown}; known: {sorted(known)}"
+            )
+        return cls(**values)
+
+
+def build_perception_model(config: dict[str, Any]) -> PerceptionNet:
+    """The network of a full config (as perception_config makes); unknown keys are refused."""
+    rest = {k: v for k, v in config.items() if k not in ("kind", "preset")}
+    return PerceptionNet(perception_config(config["kind"], config["preset"], **rest))
+
+
+def load_perception_model(path: str | pathlib.Path) -> tuple[PerceptionNet, dict[str, Any]]:
+    """The model of a checkpoint in eval mode, and the checkpoint dict."""
+    payload = read_checkpoint(path, CHECKPOINT_KIND)
+    try:
+        model = build_perception_model(payload["config"])
+    except (KeyError, ValueError, TypeError) as error:
+        raise CheckpointError(
+            f"checkpoint {path}: config {payload['config']} is unusable: {error}"
+        ) from error
+    load_weights(path, model, payload["state_dict"])
+    return model.eval(), payload
+
+
+@torch.no_grad()
+def predict(
+    model: PerceptionNet,
+    images: torch.Tensor,
+    batch_size: int = 64,
+    coarse: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """65 points (N, 65, 2), normalised, for uint8 images (N, 224, 224, 3)."""
+    was_training = model.training
+    model.eval()
+    device = next(model.parameters()).device
+    out = []
+    for first in range(0, len(images), batch_size):
+        batch = normalize_images(images[first : first + batch_size].to(device))
+        seed = None if coarse is None else coarse[first : first + batch_size].to(device)
+        out.append(model(batch, seed).cpu())
+    model.train(was_training)
+    return torch.cat(out) if out else torch.empty(0, 65, 2)
+
+
+@torch.no_grad()
+def recalibrate_batch_norm(
+    model: PerceptionNet, images: torch.Tensor, batch_size: int = 32, batches: int = 50
+) -> None:
+    """Sets every batch norm's running mean and variance to their averages over ``batches``
+    batches of ``images`` under the current weights ("precise BN"). The running averages kept
+    during training trail weights that move quickly and made eval-mode errors several times the
+    training ones here (epoch 7: 151 mm eval mode against 63 mm with batch statistics or after
+    this recalibration)."""
+    frozen = set(model.backbone.modules()) if model.config.get("freeze_backbone") else set()
+    norms = [
+        m
+        for m in model.modules()
+        if isinstance(m, torch.nn.modules.batchnorm._BatchNorm) and m not in frozen
+    ]
+    if not norms:
+        return
+    was_training = model.training
+    device = next(model.parameters()).device
+    momenta = [m.momentum for m in norms]
+    for m in norms:
+        m.reset_running_stats()
+        m.momentum = None  # a cumulative average over the batches below
+    model.train()
+    count = min(len(images), batch_size * batches)
+    for first in range(0, count, batch_size):
+        model(normalize_images(images[first : first + batch_size].to(device)))
+    for m, momentum in zip(norms, momenta, strict=False):
+        m.momentum = momentum
+    model.train(was_training)
+
+
+def point_errors_m(
+    predicted: torch.Tensor, truth: torch.Tensor, workspace_m: float
+) -> torch.Tensor:
+    """Per image and point, the error in metres under the better ordering (N, 65)."""
+    truth = orient_like(predicted, truth)
+    return (predicted - truth).norm(dim=-1) * (workspace_m / 2.0)
+
+
+def perception_metrics(
+    predicted: torch.Tensor, truth: torch.Tensor, workspace_m: float
+) -> dict[str, float]:
+    errors = point_errors_m(predicted, truth, workspace_m)
+    return {
+        "rms_m": float(errors.pow(2).mean().sqrt()),
+        "mean_dev_m": float(errors.mean(1).mean()),
+        "max_dev_m": float(errors.max(1).values.mean()),
+        "images": len(errors),
+    }
+
+
+def plot_history(history: list[dict[str, float]], path: pathlib.Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    epochs = [h["epoch"] for h in history]
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    ax[0].plot(epochs, [h["train_loss"] for h in history], "o-")
+    ax[0].set_yscale("log")
+    ax[0].set_xlabel("epoch")
+    ax[0].set_ylabel("training loss (normalised units^2)")
+    ax[1].plot(epochs, [1000 * h["val_rms_m"] for h in history], "o-", label="validation RMS")
+    ax[1].plot(
+        epochs, [1000 * h["train_rms_m"] for h in history], "s--", label="training RMS (subset)"
+    )
+    ax[1].set_xlabel("epoch")
+    ax[1].set_ylabel("point error RMS (mm)")
+    ax[1].set_yscale("log")
+    ax[1].legend()
+    for a in ax:
+        a.grid(alpha=0.3, which="both")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _learning_rate(options: PerceptionTrainOptions, progress: float) -> float:
+    low = options.final_learning_rate_fraction
+    return options.learning_rate * (low + (1 - low) * 0.5 * (1 + math.cos(math.pi * progress)))
+
+
+def train_perception(
+    model_config: dict[str, Any],
+    options: PerceptionTrainOptions,
+    data_path: str | pathlib.Path,
+    out_path: str | pathlib.Path,
+    device: str = "cpu",
+    resume: bool = True,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+    backbone_weights: str | None = None,
+) -> dict[str, Any]:
+    """Trains a model, writing ``out_path`` (rewritten every epoch) and its curves (.png).
+
+    A checkpoint at ``out_path`` of the same config and options is resumed after its last epoch;
+    one of another config or options is an error."""
+    out_path = pathlib.Path(out_path)
+    if options.threads > 0:
+        torch.set_num_threads(options.threads)
+    torch.manual_seed(options.seed)
+    dev = torch.device(device)
+    data = load_perception(data_path, options.limit or None)
+    train_index, val_index = split_by_file(len(data), data.shard_size, options.validation_shards)
+    train, val = data.subset(train_index), data.subset(val_index[: options.validation_images])
+    if len(val) == 0:
+        val = train.subset(np.arange(min(len(train), options.validation_images)))
+    probe = train.subset(np.arange(0, len(train), max(1, len(train) // 500)))
+    workspace = data.camera.workspace_m
+    model = build_perception_model(model_config)
+    if backbone_weights:
+        loaded = load_backbone_weights(model, backbone_weights)
+        log(f"backbone weights from {backbone_weights}: {len(loaded)} tensors")
+    model = model.to(dev)
+    parameters = [p for p in model.parameters() if p.requires_grad]
+    optimizer = torch.optim.Adam(
+        parameters, lr=options.learning_rate, weight_decay=options.weight_decay
+    )
+    options_dict = dataclasses.asdict(options)
+    history: list[dict[str, float]] = []
+    start_epoch = 0
+    if resume and out_path.exists():
+        payload = read_checkpoint(out_path, CHECKPOINT_KIND)
+        if payload["config"] != model_config or payload.get("options") != options_dict:
+            raise CheckpointError(
+                f"checkpoint {out_path} was made with config {payload['config']} and options "
+                f"{payload.get('options')}; this run has {model_config} and {options_dict}: "
+                "remove the file or pass another --out"
+            )
+        load_weights(out_path, model, payload["state_dict"])
+        optimizer.load_state_dict(payload["optimizer"])
+        history = list(payload.get("history", []))
+        start_epoch = int(payload["epoch"])
+        log(f"resuming {out_path} after epoch {start_epoch} of {options.epochs}")
+    steps_per_epoch = math.ceil(len(train) / options.batch_size)
+    total_steps = steps_per_epoch * options.epochs
+    log(
+        f"training {model_config['kind']} ({model_config['preset']}) on {len(train)} images, "
+        f"validating on {len(val)}; {options.epochs} epochs of {steps_per_epoch} steps, "
+        f"{sum(p.numel() for p in parameters)} trainable parameters, device {dev}, "
+        f"{torch.get_num_threads()} threads"
+    )
+    model.train()
+    for epoch in range(start_epoch, options.epochs):
+        generator = torch.Generator().manual_seed(options.seed * 1000 + epoch)
+        order = torch.randperm(len(train), generator=generator)
+        losses, began = [], time.monotonic()
+        bar = tqdm(
+            range(steps_per_epoch),
+            desc=f"epoch {epoch + 1}/{options.epochs}",
+            disable=not progress,
+            leave=False,
+            mininterval=5.0,
+        )
+        for step in bar:
+            for group in optimizer.param_groups:
+                group["lr"] = _learning_rate(
+                    options, (epoch * steps_per_epoch + step) / total_steps
+                )
+            chosen = order[step * options.batch_size : (step + 1) * options.batch_size]
+            images, points = train.images[chosen], train.points[chosen]
+            if options.augment:
+                images, points = augment_batch(images, points, generator)
+            loss = levels_loss(model.levels(normalize_images(images.to(dev))), points.to(dev))
+            if not torch.isfinite(loss):
+                raise FloatingPointError(f"training loss is {loss.item()} at epoch {epoch + 1}")
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if options.grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_(parameters, options.grad_clip)
+            optimizer.step()
+            losses.append(loss.item())
+            if step % 20 == 0:
+                bar.set_postfix(loss=f"{np.mean(losses[-20:]):.5f}")
+        recalibrate_batch_norm(model, train.images[order[: 50 * options.batch_size]])
+        val_metrics = perception_metrics(predict(model, val.images), val.points, workspace)
+        train_metrics = perception_metrics(predict(model, probe.images), probe.points, workspace)
+        metrics = {
+            "epoch": epoch + 1,
+            "train_loss": float(np.mean(losses)),
+            "epoch_s": time.monotonic() - began,
+            "val_rms_m": val_metrics["rms_m"],
+            "val_mean_dev_m": val_metrics["mean_dev_m"],
+            "val_max_dev_m": val_metrics["max_dev_m"],
+            "train_rms_m": train_metrics["rms_m"],
+        }
+        history.append(metrics)
+        log(
+            f"epoch {epoch + 1}/{options.epochs}: loss {metrics['train_loss']:.5f}, RMS "
+            f"training {1000 * metrics['train_rms_m']:.1f} mm, validation "
+            f"{1000 * metrics['val_rms_m']:.1f} mm ({metrics['epoch_s']:.0f} s)"
+        )
+        save_checkpoint(
+            out_path,
+            CHECKPOINT_KIND,
+            model_config,
+            model,
+            metrics,
+            extra={
+                "options": options_dict,
+                "optimizer": optimizer.state_dict(),
+                "history": history,
+                "epoch": epoch + 1,
+                "data": {
+                    "path": str(data_path),
+                    "train_images": len(train),
+                    "validation_images": len(val),
+                    "workspace_m": workspace,
+                    "backbone_weights": backbone_weights,
+                },
+            },
+        )
+        plot_history(
+            history, out_path.with_suffix(".png"), f"{model_config['kind']}: {out_path.name}"
+        )
+    return history[-1] if history else {}
+
+
+__all__ = [
+    "CHECKPOINT_KIND",
+    "PerceptionData",
+    "PerceptionTrainOptions",
+    "build_perception_model",
+    "load_perception_model",
+    "perception_metrics",
+    "point_errors_m",
+    "predict",
+    "recalibrate_batch_norm",
+    "train_perception",
+]

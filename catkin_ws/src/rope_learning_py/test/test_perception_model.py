@@ -1,0 +1,253 @@
+"""The perception network's parts: spatial-transformer crops, region coordinates, the segment
+merging, the direction-agnostic loss, the augmentations, image fitting, checkpoints."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from rope_learning.checkpoints import CheckpointError, save_checkpoint
+from rope_learning.perception_data import augment_batch, dihedral, split_by_file
+from rope_learning.perception_inference import fit_image
+from rope_learning.perception_model import (
+    PerceptionNet,
+    crop_regions,
+    direction_agnostic_sq,
+    image_to_region,
+    levels_loss,
+    load_backbone_weights,
+    merge_segments,
+    perception_config,
+    region_frames,
+    region_to_image,
+    subsample,
+)
+from rope_learning.perception_training import (
+    CHECKPOINT_KIND,
+    load_perception_model,
+    perception_metrics,
+)
+
+TINY = {
+    "widths": [4, 4, 4, 4, 4],
+    "coarse_hidden": [16],
+    "refine_hidden": [8],
+    "direct_hidden": [16],
+}
+
+
+def test_crop_of_a_linear_feature_map_returns_its_values_at_the_region_points():
+    # A feature map whose value is a known linear function of the normalised coordinates: channel
+    # 0 = x, channel 1 = y (align_corners=False pixel centres), channel 2 = 2x - y + 0.5.
+    h, w = 40, 48
+    xs = (torch.arange(w, dtype=torch.float64) * 2 + 1) / w - 1
+    ys = (torch.arange(h, dtype=torch.float64) * 2 + 1) / h - 1
+    fx, fy = xs[None, :].expand(h, w), ys[:, None].expand(h, w)
+    features = torch.stack([fx, fy, 2 * fx - fy + 0.5])[None].double()
+    centre = torch.tensor([[[0.1, -0.2], [-0.3, 0.25]]], dtype=torch.float64)
+    half = torch.tensor([[0.3, 0.2]], dtype=torch.float64)
+    angle = torch.tensor([[0.4, -2.0]], dtype=torch.float64)
+    axis = torch.stack([angle.cos(), angle.sin()], -1)
+    crops = crop_regions(features, centre, half, axis)  # (1, 2, 3, 7, 7)
+    assert crops.shape == (1, 2, 3, 7, 7)
+    a = (torch.arange(7, dtype=torch.float64) * 2 + 1) / 7 - 1  # crop cell centres
+    grid = torch.stack([a[None, :].expand(7, 7), a[:, None].expand(7, 7)], -1).reshape(1, 1, 49, 2)
+    expected = region_to_image(grid.expand(1, 2, 49, 2), centre, half, axis)  # (1, 2, 49, 2)
+    got = crops.reshape(1, 2, 3, 49).permute(0, 1, 3, 2)
+    torch.testing.assert_close(got[..., 0], expected[..., 0], atol=1e-9, rtol=0)
+    torch.testing.assert_close(got[..., 1], expected[..., 1], atol=1e-9, rtol=0)
+    torch.testing.assert_close(
+        got[..., 2], 2 * expected[..., 0] - expected[..., 1] + 0.5, atol=1e-9, rtol=0
+    )
+
+
+def test_region_and_image_coordinates_invert_each_other():
+    g = torch.Generator().manual_seed(3)
+    chain = torch.rand(4, 9, 2, generator=g, dtype=torch.float64) * 1.6 - 0.8
+    centre, half, axis = region_frames(chain, 2.5, 0.12)
+    local = torch.rand(4, 8, 5, 2, generator=g, dtype=torch.float64) * 2 - 1
+    image = region_to_image(local, centre, half, axis)
+    torch.testing.assert_close(image_to_region(image, centre, half, axis), local)
+    # A segment's own end points sit at (-+L / side, 0) of its region (half side = 1);
+    # side = max(2.5 L, 0.12).
+    ends = image_to_region(torch.stack([chain[:, :-1], chain[:, 1:]], 2), centre, half, axis)
+    length = (chain[:, 1:] - chain[:, :-1]).norm(dim=-1)
+    torch.testing.assert_close(ends[..., 1], torch.zeros_like(ends[..., 1]), atol=1e-12, rtol=0)
+    torch.testing.assert_close(ends[:, :, 1, 0], 0.5 * length / half, atol=1e-12, rtol=0)
+    torch.testing.assert_close(half, 0.5 * torch.clamp(2.5 * length, min=0.12))
+
+
+def test_merging_doubles_the_segments_exactly():
+    # Segment k runs from point k to k + 1 of a chain with 8 segments; starts and ends disagree
+    # by known offsets, which the merge averages; middles are kept.
+    g = torch.Generator().manual_seed(0)
+    points = torch.rand(2, 9, 2, generator=g, dtype=torch.float64)
+    jitter = torch.rand(2, 8, 2, generator=g, dtype=torch.float64) * 0.01
+    start = points[:, :-1] + jitter
+    end = points[:, 1:] - jitter
+    middle = 0.5 * (points[:, :-1] + points[:, 1:]) + 0.003
+    merged = merge_segments(start, middle, end)
+    assert merged.shape == (2, 17, 2)
+    torch.testing.assert_close(merged[:, 0], start[:, 0])
+    torch.testing.assert_close(merged[:, -1], end[:, -1])
+    torch.testing.assert_close(merged[:, 1::2], middle)
+    torch.testing.assert_close(merged[:, 2:-1:2], 0.5 * (end[:, :-1] + start[:, 1:]))
+    # 9 -> 17 -> 33 -> 65 with exact subdivision gives the evenly subdivided chain.
+    line = torch.linspace(0, 1, 9, dtype=torch.float64)[None, :, None].expand(1, 9, 2).clone()
+    for count in (17, 33, 65):
+        line = merge_segments(line[:, :-1], 0.5 * (line[:, :-1] + line[:, 1:]), line[:, 1:])
+        assert line.shape[1] == count
+    torch.testing.assert_close(line[0, :, 0], torch.linspace(0, 1, 65, dtype=torch.float64))
+
+
+def test_untrained_refinement_is_the_midpoint_subdivision_of_the_coarse_chain():
+    model = PerceptionNet(perception_config("coarse_to_fine", "cpu", **TINY)).eval()
+    coarse = torch.stack([torch.linspace(-0.5, 0.5, 9), 0.2 * torch.linspace(-1, 1, 9) ** 2], -1)[
+        None
+    ]
+    levels = model.levels(torch.randn(1, 3, 224, 224), coarse)
+    assert [lv.shape[1] for lv in levels] == [9, 17, 33, 65]
+    torch.testing.assert_close(subsample(levels[-1], 9), coarse, atol=1e-6, rtol=0)
+    torch.testing.assert_close(
+        levels[-1][:, 1], 0.125 * coarse[:, 1] + 0.875 * coarse[:, 0], atol=1e-6, rtol=0
+    )
+
+
+def test_direction_agnostic_loss_is_symmetric_and_zero_for_either_ordering():
+    g = torch.Generator().manual_seed(1)
+    truth = torch.rand(3, 65, 2, generator=g)
+    predicted = truth + 0.01 * torch.randn(3, 65, 2, generator=g)
+    a = direction_agnostic_sq(predicted, truth)
+    torch.testing.assert_close(a, direction_agnostic_sq(predicted, truth.flip(1)))
+    torch.testing.assert_close(a, direction_agnostic_sq(predicted.flip(1), truth))
+    assert float(direction_agnostic_sq(truth.flip(1), truth).max()) == 0.0
+    levels = [subsample(predicted, n) for n in (9, 17, 33, 65)]
+    torch.testing.assert_close(levels_loss(levels, truth), levels_loss(levels, truth.flip(1)))
+    m1 = perception_metrics(truth.flip(1), truth, 1.0)
+    assert m1["rms_m"] == 0.0 and m1["max_dev_m"] == 0.0
+    # A known error: every point 1 cm off in a 1 m workspace (0.02 normalised units).
+    shifted = perception_metrics(truth + torch.tensor([0.02, 0.0]), truth, 1.0)
+    assert math.isclose(shifted["rms_m"], 0.01, rel_tol=1e-4)
+    assert math.isclose(shifted["mean_dev_m"], 0.01, rel_tol=1e-4)
+
+
+@pytest.mark.parametrize("op", range(8))
+def test_dihedral_augmentation_moves_the_points_with_the_image(op):
+    # A dot drawn at each of three points must be found where the transformed points say.
+    points = torch.tensor([[[-0.6, -0.3], [0.2, 0.5], [0.7, -0.8]]])
+    image = torch.zeros(1, 224, 224, 3, dtype=torch.uint8)
+    for x, y in points[0]:
+        u, v = round((float(x) + 1) * 112 - 0.5), round((float(y) + 1) * 112 - 0.5)
+        image[0, v, u] = 255
+    out_image, out_points = dihedral(image, points, op)
+    for x, y in out_points[0]:
+        u, v = ((x + 1) * 224 - 1) / 2, ((y + 1) * 224 - 1) / 2
+        window = out_image[0, int(v) - 1 : int(v) + 3, int(u) - 1 : int(u) + 3, 0]
+        assert window.max() == 255, (op, float(x), float(y))
+    assert int(out_image.sum()) == int(image.sum())
+    generator = torch.Generator().manual_seed(op)
+    batch_images, batch_points = augment_batch(
+        image.expand(4, -1, -1, -1), points.expand(4, -1, -1), generator
+    )
+    assert batch_images.shape == (4, 224, 224, 3) and batch_points.shape == (4, 3, 2)
+
+
+def test_split_by_file_keeps_whole_shards_for_validation():
+    train, val = split_by_file(2500, 1000, 1)
+    assert train.tolist() == list(range(2000)) and val.tolist() == list(range(2000, 2500))
+    with pytest.raises(ValueError, match="validation_shards is 3"):
+        split_by_file(2500, 1000, 3)
+
+
+def test_fit_image_pads_to_a_square_and_maps_points_back():
+    image = np.zeros((300, 500, 3), np.uint8)
+    image[140:160, 390:410] = 255  # a square around (400, 150)
+    fitted, fit = fit_image(image)
+    assert fitted.shape == (224, 224, 3)
+    assert (fit.side_px, fit.left_px, fit.top_px) == (500, 0, 100)
+    ys, xs = np.nonzero(fitted[..., 0] > 127)
+    centre224 = np.array([xs.mean(), ys.mean()])
+    np.testing.assert_allclose(fit.to_input(centre224), [399.5, 149.5], atol=1.5)
+    uv = np.array([[12.3, 250.0], [499.0, 0.0]])
+    np.testing.assert_allclose(fit.to_input(fit.to_network(uv)), uv)
+    with pytest.raises(ValueError, match="image has shape"):
+        fit_image(np.zeros((10, 10), np.uint8))
+
+
+def test_checkpoint_round_trip_and_clear_errors(tmp_path):
+    config = perception_config("coarse_to_fine", "cpu", **TINY)
+    model = PerceptionNet(config).eval()
+    path = tmp_path / "p.pt"
+    save_checkpoint(path, CHECKPOINT_KIND, config, model, {"rms_m": 0.1})
+    loaded, payload = load_perception_model(path)
+    image = torch.randn(2, 3, 224, 224)
+    torch.testing.assert_close(loaded(image), model(image))
+    assert payload["metrics"]["rms_m"] == 0.1
+    # The same weights under another config (direct head): the missing tensors are named.
+    other = dict(config, kind="direct")
+    save_checkpoint(tmp_path / "bad.pt", CHECKPOINT_KIND, other, model)
+    with pytest.raises(CheckpointError, match="direct_head"):
+        load_perception_model(tmp_path / "bad.pt")
+    wider = dict(config, widths=[4, 4, 4, 4, 8])
+    save_checkpoint(tmp_path / "wide.pt", CHECKPOINT_KIND, wider, model)
+    with pytest.raises(CheckpointError, match="shape"):
+        load_perception_model(tmp_path / "wide.pt")
+    save_checkpoint(tmp_path / "dyn.pt", "dynamics", config, model)
+    with pytest.raises(CheckpointError, match="kind is 'dynamics'"):
+        load_perception_model(tmp_path / "dyn.pt")
+    save_checkpoint(tmp_path / "key.pt", CHECKPOINT_KIND, dict(config, colour="red"), model)
+    with pytest.raises(CheckpointError, match="colour"):
+        load_perception_model(tmp_path / "key.pt")
+
+
+def test_config_errors_name_the_value():
+    with pytest.raises(ValueError, match="'huge'"):
+        perception_config("coarse_to_fine", "huge")
+    with pytest.raises(ValueError, match="'pointy'"):
+        perception_config("pointy", "cpu")
+
+
+def test_backbone_weights_load_and_freeze(tmp_path):
+    config = perception_config("direct", "cpu", **TINY, freeze_backbone=True)
+    source = PerceptionNet(config)
+    torch.save(source.backbone.state_dict(), tmp_path / "backbone.pt")
+    model = PerceptionNet(config)
+    keys = load_backbone_weights(model, str(tmp_path / "backbone.pt"))
+    assert "stem.0.weight" in keys
+    torch.testing.assert_close(model.backbone.stem[0].weight, source.backbone.stem[0].weight)
+    assert not any(p.requires_grad for p in model.backbone.parameters())
+    assert all(p.requires_grad for p in model.direct_head.parameters())
+    model.train()
+    assert not model.backbone.training  # frozen batch-norm statistics stay as loaded
+    # VGG16-style keys map onto the convolutions in order; a count mismatch is refused.
+    vgg = {f"features.{i}.weight": torch.zeros(1) for i in (0, 2)}
+    torch.save(vgg, tmp_path / "vgg.pt")
+    with pytest.raises(ValueError, match="2 convolutions, this backbone has 6"):
+        load_backbone_weights(model, str(tmp_path / "vgg.pt"))
+
+
+def test_batch_norm_recalibration_makes_eval_mode_match_batch_statistics():
+    from rope_learning.perception_training import recalibrate_batch_norm
+
+    torch.manual_seed(0)
+    model = PerceptionNet(perception_config("direct", "cpu", **TINY))
+    images = (torch.rand(16, 224, 224, 3) * 255).to(torch.uint8)
+    for m in model.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.running_mean.fill_(3.0)  # stale statistics, as after fast-moving training
+            m.running_var.fill_(0.01)
+    from rope_learning.perception_model import normalize_images
+
+    batch = normalize_images(images)
+    with torch.no_grad():
+        model.train()
+        with_batch_stats = model(batch)
+        model.eval()
+        stale = model(batch)
+        recalibrate_batch_norm(model, images, batch_size=16, batches=1)
+        assert not model.training
+        recalibrated = model(batch)
+    assert (stale - with_batch_stats).abs().max() > 1e-2
+    # (running variances are unbiased, batch ones biased: agreement to a fraction of 1e-3)
+    torch.testing.assert_close(recalibrated, with_batch_stats, atol=2e-3, rtol=0)

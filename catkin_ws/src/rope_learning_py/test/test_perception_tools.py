@@ -1,0 +1,237 @@
+"""train_perception, eval_perception, estimate_image and bench_perception end to end on a tiny
+dataset made by the real simulator (generate_dataset): files, cards, resume, JSON lines, and
+errors with a non-zero exit."""
+
+import json
+import subprocess
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+TINY_CONFIG = """
+model:
+  kind: coarse_to_fine
+  preset: cpu
+  widths: [4, 4, 8, 8, 8]
+  coarse_hidden: [32]
+  refine_hidden: [16]
+training:
+  epochs: 2
+  batch_size: 8
+  learning_rate: 0.001
+  validation_shards: 1
+"""
+
+
+def rosrun(package, tool, *args, timeout=300):
+    return subprocess.run(
+        ["rosrun", package, tool, *map(str, args)], capture_output=True, text=True, timeout=timeout
+    )
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("perc") / "tiny.h5"
+    result = rosrun(
+        "panda_bullet_sim",
+        "generate_dataset",
+        "--kind",
+        "perception",
+        "--count",
+        24,
+        "--shard-size",
+        12,
+        "--seed",
+        7,
+        "--out",
+        out,
+    )
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def trained(dataset, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("trained")
+    config = folder / "tiny.yaml"
+    config.write_text(TINY_CONFIG)
+    out = folder / "tiny.pt"
+    result = rosrun(
+        "rope_learning_py",
+        "train_perception",
+        "--config",
+        config,
+        "--data",
+        dataset,
+        "--out",
+        out,
+        "--quiet",
+    )
+    assert result.returncode == 0, result.stderr
+    return out, config, result
+
+
+def test_training_writes_checkpoint_curves_and_card_and_resumes(trained, dataset):
+    out, config, result = trained
+    assert out.with_suffix(".png").stat().st_size > 1000
+    card = json.loads(out.with_suffix(".json").read_text())
+    assert card["config"]["kind"] == "coarse_to_fine" and card["config"]["widths"] == [
+        4,
+        4,
+        8,
+        8,
+        8,
+    ]
+    assert card["data"]["train_images"] == 12 and card["data"]["validation_images"] == 12
+    assert card["data"]["seed"] == 7 and card["command"].startswith("train_perception")
+    assert card["metrics"]["epoch"] == 2 and card["metrics"]["val_rms_m"] > 0
+    payload = torch.load(out, weights_only=True)
+    assert [h["epoch"] for h in payload["history"]] == [1, 2]
+    again = rosrun(
+        "rope_learning_py",
+        "train_perception",
+        "--config",
+        config,
+        "--data",
+        dataset,
+        "--out",
+        out,
+        "--quiet",
+    )
+    assert again.returncode == 0, again.stderr
+    assert "resuming" in again.stdout and "finished all 2 epochs" in again.stdout
+    refused = rosrun(
+        "rope_learning_py",
+        "train_perception",
+        "--config",
+        config,
+        "--data",
+        dataset,
+        "--out",
+        out,
+        "--learning-rate",
+        0.01,
+        "--quiet",
+    )
+    assert refused.returncode == 1 and "remove the file or pass another --out" in refused.stderr
+
+
+def test_training_errors_exit_1_with_the_reason(dataset, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("training:\n  epochs: 1\n  colour: red\n")
+    result = rosrun(
+        "rope_learning_py",
+        "train_perception",
+        "--config",
+        bad,
+        "--data",
+        dataset,
+        "--out",
+        tmp_path / "x.pt",
+    )
+    assert result.returncode == 1 and "colour" in result.stderr
+    result = rosrun(
+        "rope_learning_py",
+        "train_perception",
+        "--data",
+        tmp_path / "none.h5",
+        "--out",
+        tmp_path / "x.pt",
+    )
+    assert result.returncode == 1 and "does not exist" in result.stderr
+
+
+def test_eval_prints_one_json_line_and_writes_overlays(trained, dataset, tmp_path):
+    out, _, _ = trained
+    result = rosrun(
+        "rope_learning_py",
+        "eval_perception",
+        "--checkpoint",
+        out,
+        "--data",
+        dataset,
+        "--json",
+        "--overlays",
+        tmp_path / "ov",
+        "--overlay-count",
+        3,
+    )
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.strip().splitlines()
+    assert len(lines) == 1
+    metrics = json.loads(lines[0])
+    assert metrics["images"] == 24 and metrics["kind"] == "coarse_to_fine"
+    assert (
+        0 < metrics["mean_dev_m"] <= metrics["rms_m"] * 1.5
+        and metrics["max_dev_m"] >= metrics["mean_dev_m"]
+    )
+    assert len(list((tmp_path / "ov").glob("overlay_*.png"))) == 3
+    text = rosrun("rope_learning_py", "eval_perception", "--checkpoint", out, "--data", dataset)
+    assert text.returncode == 0 and "RMS" in text.stdout
+    bad = rosrun("rope_learning_py", "eval_perception", "--checkpoint", dataset, "--data", dataset)
+    assert bad.returncode == 1 and "cannot be read" in bad.stderr
+
+
+def test_estimate_image_on_a_non_square_image(trained, tmp_path):
+    out, _, _ = trained
+    image = np.full((300, 420, 3), 255, np.uint8)
+    cv2.line(image, (40, 150), (380, 120), (0, 0, 255), 6)  # BGR red
+    path = tmp_path / "photo.png"
+    cv2.imwrite(str(path), image)
+    result = rosrun(
+        "rope_learning_py",
+        "estimate_image",
+        "--checkpoint",
+        out,
+        "--image",
+        path,
+        "--out",
+        tmp_path / "est.json",
+        "--overlay",
+        tmp_path / "est.png",
+    )
+    assert result.returncode == 0, result.stderr
+    estimate = json.loads((tmp_path / "est.json").read_text())
+    assert np.asarray(estimate["points_px"]).shape == (65, 2)
+    assert np.asarray(estimate["points_m"]).shape == (65, 2)
+    assert estimate["image_size"] == [420, 300]
+    assert (tmp_path / "est.png").stat().st_size > 1000
+    missing = rosrun(
+        "rope_learning_py",
+        "estimate_image",
+        "--checkpoint",
+        out,
+        "--image",
+        tmp_path / "none.png",
+        "--out",
+        tmp_path / "x.json",
+    )
+    assert missing.returncode == 1 and "cannot be read" in missing.stderr
+
+
+def test_bench_prints_one_json_line():
+    result = rosrun(
+        "rope_learning_py",
+        "bench_perception",
+        "--presets",
+        "cpu",
+        "--batches",
+        "1,2",
+        "--min-seconds",
+        0,
+        "--json",
+    )
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip())
+    cases = {(c["kind"], c["batch"]): c["ms_per_frame"] for c in summary["cases"]}
+    assert set(cases) == {
+        ("coarse_to_fine", 1),
+        ("coarse_to_fine", 2),
+        ("direct", 1),
+        ("direct", 2),
+    }
+    assert all(ms > 0 for ms in cases.values())
+    bad = rosrun("rope_learning_py", "bench_perception", "--presets", "gpu")
+    assert bad.returncode == 2 and "'gpu'" in bad.stderr
