@@ -14,6 +14,7 @@ catkin_install_python(
   PROGRAMS nodes/dynamics_server scripts/train_dynamics scripts/eval_dynamics scripts/bench_dynamics
     scripts/dynamics_data_efficiency nodes/perception_node scripts/train_perception
     scripts/eval_perception scripts/estimate_image scripts/bench_perception
+    scripts/export_checkpoint
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)

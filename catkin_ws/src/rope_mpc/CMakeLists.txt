@@ -16,7 +16,31 @@ find_package(Eigen3 REQUIRED)
 find_package(ruckig 0.19.4 EXACT REQUIRED)
 message(STATUS "rope_mpc: Ruckig ${ruckig_VERSION} from ${ruckig_DIR}")
 
-catkin_package(CATKIN_DEPENDS ${CATKIN_COMPONENTS})
+catkin_package(
+  INCLUDE_DIRS include
+  LIBRARIES ${PROJECT_NAME}
+  CATKIN_DEPENDS ${CATKIN_COMPONENTS})
 
-# Not written yet: the MPPI planner, the Ruckig executor and mppi_node
-# (see README.md).
+include_directories(include)
+include_directories(SYSTEM ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIRS})
+
+# The ROS-free core: candidate sequences and the MPPI planner.
+add_library(${PROJECT_NAME}
+  src/candidate_actions.cpp
+  src/mppi_planner.cpp)
+target_link_libraries(${PROJECT_NAME} ${catkin_LIBRARIES})
+add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
+
+install(TARGETS ${PROJECT_NAME}
+  ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
+
+if(CATKIN_ENABLE_TESTING)
+  foreach(name candidate_actions mppi_planner)
+    catkin_add_gtest(test_${name} test/test_${name}.cpp)
+    target_link_libraries(test_${name} ${PROJECT_NAME} gtest_main)
+  endforeach()
+endif()
+
+# Not written yet: the Ruckig executor and mppi_node (see README.md).

@@ -251,3 +251,27 @@ def test_batch_norm_recalibration_makes_eval_mode_match_batch_statistics():
     assert (stale - with_batch_stats).abs().max() > 1e-2
     # (running variances are unbiased, batch ones biased: agreement to a fraction of 1e-3)
     torch.testing.assert_close(recalibrated, with_batch_stats, atol=2e-3, rtol=0)
+
+
+def test_export_drops_the_optimizer_and_keeps_a_loadable_model(tmp_path):
+    from rope_learning.checkpoints import export_checkpoint
+
+    config = perception_config("direct", "cpu", **TINY)
+    model = PerceptionNet(config).eval()
+    optimizer = torch.optim.Adam(model.parameters())
+    save_checkpoint(
+        tmp_path / "run.pt",
+        CHECKPOINT_KIND,
+        config,
+        model,
+        {"rms_m": 0.2},
+        extra={"optimizer": optimizer.state_dict(), "epoch": 3},
+    )
+    export_checkpoint(tmp_path / "run.pt", tmp_path / "ship.pt", CHECKPOINT_KIND)
+    shipped = torch.load(tmp_path / "ship.pt", weights_only=True)
+    assert "optimizer" not in shipped and shipped["epoch"] == 3
+    loaded, _ = load_perception_model(tmp_path / "ship.pt")
+    image = torch.randn(1, 3, 224, 224)
+    torch.testing.assert_close(loaded(image), model(image))
+    with pytest.raises(CheckpointError, match="kind is 'perception'"):
+        export_checkpoint(tmp_path / "run.pt", tmp_path / "x.pt", "dynamics")

@@ -97,3 +97,16 @@ def load_weights(path: str | pathlib.Path, model: torch.nn.Module, state_dict: d
             + "; ".join(problems)
         )
     model.load_state_dict(state_dict)
+
+
+def export_checkpoint(source: str | pathlib.Path, target: str | pathlib.Path, kind: str) -> int:
+    """Writes ``target``: the checkpoint ``source`` without what only resuming needs (the
+    optimizer state), for shipping under models/. Returns the bytes written."""
+    payload = read_checkpoint(source, kind)
+    payload.pop("optimizer", None)
+    target = pathlib.Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_name(target.name + ".tmp")
+    torch.save(payload, tmp)
+    tmp.replace(target)
+    return target.stat().st_size
