@@ -24,11 +24,12 @@ catkin_package(
 include_directories(include)
 include_directories(SYSTEM ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIRS})
 
-# The ROS-free core: candidate sequences and the MPPI planner.
+# The ROS-free core: candidate sequences, the MPPI planner, Ruckig gripper motions.
 add_library(${PROJECT_NAME}
   src/candidate_actions.cpp
+  src/cartesian_motion.cpp
   src/mppi_planner.cpp)
-target_link_libraries(${PROJECT_NAME} ${catkin_LIBRARIES})
+target_link_libraries(${PROJECT_NAME} ruckig::ruckig ${catkin_LIBRARIES})
 add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
 
 install(TARGETS ${PROJECT_NAME}
@@ -37,10 +38,11 @@ install(TARGETS ${PROJECT_NAME}
 install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)
-  foreach(name candidate_actions mppi_planner)
+  foreach(name candidate_actions mppi_planner cartesian_motion)
     catkin_add_gtest(test_${name} test/test_${name}.cpp)
     target_link_libraries(test_${name} ${PROJECT_NAME} gtest_main)
   endforeach()
 endif()
 
-# Not written yet: the Ruckig executor and mppi_node (see README.md).
+# Not written yet: the executor (inverse kinematics, checked joint trajectories) and mppi_node
+# (see README.md).
