@@ -51,21 +51,31 @@ class PerceptionNodeTest(unittest.TestCase):
         rospy.loginfo("coarse-head estimate: average deviation %.4f m from the truth", deviation)
         self.assertLess(deviation, 0.04)
 
-        # Tracking mode: a predicted state 12 cm off the rope seeds the coarse level, so the
-        # estimate follows the prediction rather than the coarse head.
-        offset = truth + np.array([0.0, 0.12])
+        # Tracking mode: a predicted state 30 cm off the rope seeds the coarse level, so the
+        # refinement steps crop where the prediction is (off the rope, on bare table) and the
+        # estimate leaves the rope the coarse head finds. (From a prediction 12 cm off, the
+        # refinement finds its way back to the rope.)
+        offset = truth + np.array([0.0, -0.3])
         self.predicted.publish(numpy_to_rope_state(offset, self.topics.fresh("image").header.stamp))
         deadline = time.monotonic() + 30
         while True:
             tracked = rope_state_to_numpy(self.topics.fresh("coarse"))
-            if direction_agnostic_dev(tracked, offset) < direction_agnostic_dev(tracked, truth):
+            if direction_agnostic_dev(tracked, truth) > 0.15:
                 break
             self.assertLess(time.monotonic(), deadline, "the predicted state is never used")
         rospy.loginfo(
-            "tracking from a prediction 12 cm off: %.4f m from it, %.4f m from the truth",
+            "tracking from a prediction 30 cm off: %.4f m from it, %.4f m from the truth",
             direction_agnostic_dev(tracked, offset),
             direction_agnostic_dev(tracked, truth),
         )
+        # Without a prediction for the frame (one stamped far from it), the coarse head again.
+        later = self.topics.fresh("image").header.stamp + rospy.Duration(10000)
+        self.predicted.publish(numpy_to_rope_state(offset, later))
+        deadline = time.monotonic() + 30
+        while (
+            direction_agnostic_dev(rope_state_to_numpy(self.topics.fresh("coarse")), truth) > 0.04
+        ):
+            self.assertLess(time.monotonic(), deadline, "a stale prediction is still used")
 
         bad = Image(height=80, width=100, encoding="rgb8", step=300, data=bytes(80 * 300))
         self.errors.wait_for("size 100x80", lambda: self.images.publish(bad))
