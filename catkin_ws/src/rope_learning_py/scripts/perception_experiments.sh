@@ -10,11 +10,13 @@ rosrun panda_bullet_sim generate_dataset --kind perception --count 1000 --seed 2
 for model in perception_cpu perception_direct_cpu; do
   rosrun rope_learning_py train_perception --config "$cfg/$model.yaml" --data data/perception.h5 \
     --out "runs/perception/$model.pt" --threads 2
+  rosrun rope_learning_py export_checkpoint --kind perception "runs/perception/$model.pt" "models/$model.pt"
+  cp "runs/perception/$model.json" "runs/perception/$model.png" models/
 done
 for model in perception_cpu perception_direct_cpu; do
   for split in train test; do
     if [ "$split" = train ]; then data=data/perception_00000.h5; else data=data/perception_test.h5; fi
-    rosrun rope_learning_py eval_perception --checkpoint "runs/perception/$model.pt" --data "$data" \
+    rosrun rope_learning_py eval_perception --checkpoint "models/$model.pt" --data "$data" \
       --json --overlays "runs/perception/overlays_${model}_$split" | tee "runs/perception/eval_${model}_$split.json"
   done
 done
