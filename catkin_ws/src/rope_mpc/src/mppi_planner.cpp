@@ -29,6 +29,25 @@ void requireFinite(const RopePoints& points, const std::string& name) {
   }
 }
 
+/// The model's costs, one per sequence; a failure or a wrong count is a PlanningError naming
+/// `what` was rolled out.
+std::vector<double> checkedCosts(RolloutModel& model, const RopePoints& state,
+                                 const std::vector<int>& nodes,
+                                 const std::vector<Displacements>& sequences,
+                                 const RopePoints& goal, const std::string& what) {
+  std::vector<double> costs;
+  try {
+    costs = model.costs(state, nodes, sequences, goal);
+  } catch (const std::exception& error) {
+    throw PlanningError("rollout of " + what + " failed: " + error.what());
+  }
+  if (costs.size() != sequences.size()) {
+    throw PlanningError("the dynamics answered " + std::to_string(costs.size()) +
+                        " costs for " + std::to_string(sequences.size()) + " sequences");
+  }
+  return costs;
+}
+
 double meanDistance(const RopePoints& a, const RopePoints& b) {
   return (a - b).rowwise().norm().mean();
 }
@@ -114,16 +133,8 @@ Plan MppiPlanner::plan(const RopePoints& state, const RopePoints& goal, RolloutM
       batch.push_back(s);
     }
   }
-  std::vector<double> costs;
-  try {
-    costs = model.costs(state, batch_nodes, batch, goal);
-  } catch (const std::exception& error) {
-    throw PlanningError(std::string("rollout of the samples failed: ") + error.what());
-  }
-  if (costs.size() != batch.size()) {
-    throw PlanningError("the dynamics answered " + std::to_string(costs.size()) +
-                        " costs for " + std::to_string(batch.size()) + " sequences");
-  }
+  const std::vector<double> costs =
+      checkedCosts(model, state, batch_nodes, batch, goal, "the samples");
 
   // Stage 2: per node, the weighted average of its samples; the reachable ones rolled out again.
   Plan plan;
@@ -157,16 +168,8 @@ Plan MppiPlanner::plan(const RopePoints& state, const RopePoints& goal, RolloutM
     throw PlanningError("no grasp candidate is reachable: all " + std::to_string(nodes.size()) +
                         " averaged gripper paths leave the reachable region");
   }
-  std::vector<double> average_costs;
-  try {
-    average_costs = model.costs(state, average_nodes, averages, goal);
-  } catch (const std::exception& error) {
-    throw PlanningError(std::string("rollout of the averaged sequences failed: ") + error.what());
-  }
-  if (average_costs.size() != averages.size()) {
-    throw PlanningError("the dynamics answered " + std::to_string(average_costs.size()) +
-                        " costs for " + std::to_string(averages.size()) + " sequences");
-  }
+  const std::vector<double> average_costs =
+      checkedCosts(model, state, average_nodes, averages, goal, "the averaged sequences");
   plan.rollouts += static_cast<int>(averages.size());
   size_t best = 0;
   for (size_t a = 0; a < averages.size(); ++a) {
