@@ -39,6 +39,7 @@ from rope_learning.dynamics_data import (
 from rope_learning.dynamics_features import apply_planar_transform, random_planar_transform
 from rope_learning.dynamics_models import CHECKPOINT_KIND, build_dynamics_model
 from rope_learning.dynamics_rollout import deviations, rollout
+from rope_learning.training_run import cosine_learning_rate, options_from_dict, resume_run
 
 CM = 0.01
 
@@ -67,13 +68,7 @@ class TrainOptions:
 
     @classmethod
     def from_dict(cls, values: dict[str, Any], source: str = "options") -> TrainOptions:
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(
-                f"{source}: unknown training option(s) {unknown}; known: {sorted(known)}"
-            )
-        options = cls(**values)
+        options = options_from_dict(cls, values, source)
         if options.loss not in LOSSES:
             raise ValueError(
                 f"{source}: loss is {options.loss!r}, expected one of {sorted(LOSSES)}"
@@ -187,11 +182,6 @@ def plot_history(history: list[dict[str, float]], path: pathlib.Path, title: str
     plt.close(fig)
 
 
-def _learning_rate(options: TrainOptions, progress: float) -> float:
-    low = options.final_learning_rate_fraction
-    return options.learning_rate * (low + (1 - low) * 0.5 * (1 + math.cos(math.pi * progress)))
-
-
 def train_dynamics(
     model_config: dict[str, Any],
     options: TrainOptions,
@@ -243,18 +233,16 @@ def train_dynamics(
     history: list[dict[str, float]] = []
     start_epoch = 0
     if resume and out_path.exists():
-        payload = read_checkpoint(out_path, CHECKPOINT_KIND)
-        if payload["config"] != model_config or payload.get("options") != options_dict:
-            raise CheckpointError(
-                f"checkpoint {out_path} was made with config {payload['config']} and options "
-                f"{payload.get('options')}; this run has {model_config} and {options_dict}: "
-                "remove the file or pass another --out"
-            )
-        load_weights(out_path, model, payload["state_dict"])
-        optimizer.load_state_dict(payload["optimizer"])
-        history = list(payload.get("history", []))
-        start_epoch = int(payload["epoch"])
-        log(f"resuming {out_path} after epoch {start_epoch} of {options.epochs}")
+        history, start_epoch = resume_run(
+            out_path,
+            CHECKPOINT_KIND,
+            model_config,
+            options_dict,
+            model,
+            optimizer,
+            options.epochs,
+            log,
+        )
     windows = train_data.windows(options.rollout_steps)
     whole_batches = len(windows) // options.batch_size if options.compile else None
     steps_per_epoch = (
@@ -287,7 +275,9 @@ def train_dynamics(
         for step in bar:
             done = epoch * steps_per_epoch + step
             for group in optimizer.param_groups:
-                group["lr"] = _learning_rate(options, done / total_steps)
+                group["lr"] = cosine_learning_rate(
+                    options.learning_rate, options.final_learning_rate_fraction, done / total_steps
+                )
             chunk = windows[order[step * options.batch_size : (step + 1) * options.batch_size]]
             if len(chunk) == 0:
                 break

@@ -45,6 +45,7 @@ from rope_learning.perception_model import (
     orient_like,
     perception_config,
 )
+from rope_learning.training_run import cosine_learning_rate, options_from_dict, resume_run
 
 CHECKPOINT_KIND = "perception"
 
@@ -66,13 +67,7 @@ class PerceptionTrainOptions:
 
     @classmethod
     def from_dict(cls, values: dict[str, Any], source: str = "options") -> PerceptionTrainOptions:
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(
-                f"{source}: unknown training option(s) {unknown}; known: {sorted(known)}"
-            )
-        return cls(**values)
+        return options_from_dict(cls, values, source)
 
 
 def build_perception_model(config: dict[str, Any]) -> PerceptionNet:
@@ -194,11 +189,6 @@ def plot_history(history: list[dict[str, float]], path: pathlib.Path, title: str
     plt.close(fig)
 
 
-def _learning_rate(options: PerceptionTrainOptions, progress: float) -> float:
-    low = options.final_learning_rate_fraction
-    return options.learning_rate * (low + (1 - low) * 0.5 * (1 + math.cos(math.pi * progress)))
-
-
 def train_perception(
     model_config: dict[str, Any],
     options: PerceptionTrainOptions,
@@ -239,18 +229,16 @@ def train_perception(
     history: list[dict[str, float]] = []
     start_epoch = 0
     if resume and out_path.exists():
-        payload = read_checkpoint(out_path, CHECKPOINT_KIND)
-        if payload["config"] != model_config or payload.get("options") != options_dict:
-            raise CheckpointError(
-                f"checkpoint {out_path} was made with config {payload['config']} and options "
-                f"{payload.get('options')}; this run has {model_config} and {options_dict}: "
-                "remove the file or pass another --out"
-            )
-        load_weights(out_path, model, payload["state_dict"])
-        optimizer.load_state_dict(payload["optimizer"])
-        history = list(payload.get("history", []))
-        start_epoch = int(payload["epoch"])
-        log(f"resuming {out_path} after epoch {start_epoch} of {options.epochs}")
+        history, start_epoch = resume_run(
+            out_path,
+            CHECKPOINT_KIND,
+            model_config,
+            options_dict,
+            model,
+            optimizer,
+            options.epochs,
+            log,
+        )
     steps_per_epoch = math.ceil(len(train) / options.batch_size)
     total_steps = steps_per_epoch * options.epochs
     log(
@@ -273,8 +261,10 @@ def train_perception(
         )
         for step in bar:
             for group in optimizer.param_groups:
-                group["lr"] = _learning_rate(
-                    options, (epoch * steps_per_epoch + step) / total_steps
+                group["lr"] = cosine_learning_rate(
+                    options.learning_rate,
+                    options.final_learning_rate_fraction,
+                    (epoch * steps_per_epoch + step) / total_steps,
                 )
             chosen = order[step * options.batch_size : (step + 1) * options.batch_size]
             images, points = train.images[chosen], train.points[chosen]
