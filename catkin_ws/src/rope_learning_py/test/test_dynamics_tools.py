@@ -2,16 +2,11 @@
 simulator (generate_dataset): files, cards, resume, JSON lines, and errors with a non-zero exit."""
 
 import json
-import subprocess
 
 import pytest
 import torch
 
-
-def rosrun(package, tool, *args, timeout=300):
-    return subprocess.run(
-        ["rosrun", package, tool, *map(str, args)], capture_output=True, text=True, timeout=timeout
-    )
+from rope_common.testing import rosrun
 
 
 @pytest.fixture(scope="module")

@@ -3,12 +3,13 @@ dataset made by the real simulator (generate_dataset): files, cards, resume, JSO
 errors with a non-zero exit."""
 
 import json
-import subprocess
 
 import cv2
 import numpy as np
 import pytest
 import torch
+
+from rope_common.testing import rosrun
 
 TINY_CONFIG = """
 model:
@@ -23,12 +24,6 @@ training:
   learning_rate: 0.001
   validation_shards: 1
 """
-
-
-def rosrun(package, tool, *args, timeout=300):
-    return subprocess.run(
-        ["rosrun", package, tool, *map(str, args)], capture_output=True, text=True, timeout=timeout
-    )
 
 
 @pytest.fixture(scope="module")

@@ -1,8 +1,9 @@
-"""Helpers for the stack's rostest test nodes: the latest message on each topic, and a node's
-error reports on /rosout."""
+"""Helpers for the stack's tests: the latest message on each topic and a node's error reports on
+/rosout (for rostest test nodes), and running a package's tool with rosrun."""
 
 from __future__ import annotations
 
+import subprocess
 import threading
 import time
 
@@ -63,3 +64,10 @@ class ErrorReports:
                 raise AssertionError(f"no report containing '{text}'; got {self.lines}")
             send()
             time.sleep(0.2)
+
+
+def rosrun(package: str, tool: str, *args, timeout: float = 300) -> subprocess.CompletedProcess:
+    """``rosrun package tool args...`` with its output captured as text (arguments as str)."""
+    return subprocess.run(
+        ["rosrun", package, tool, *map(str, args)], capture_output=True, text=True, timeout=timeout
+    )
