@@ -9,7 +9,7 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 add_compile_options(-Wall -Wextra)
 
 set(CATKIN_COMPONENTS roscpp roslib actionlib rope_msgs rope_common sensor_msgs tf2_ros rosgraph_msgs
-  visualization_msgs geometry_msgs)
+  visualization_msgs geometry_msgs panda_model)
 find_package(catkin REQUIRED COMPONENTS ${CATKIN_COMPONENTS})
 find_package(Bullet REQUIRED)
 find_package(Eigen3 REQUIRED)
@@ -26,12 +26,10 @@ include_directories(include)
 include_directories(SYSTEM ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIRS} ${BULLET_INCLUDE_DIRS}
   ${OpenCV_INCLUDE_DIRS} ${HDF5_INCLUDE_DIRS})
 
-# The ROS-free core: rope world, parameters (more to come: kinematics, renderer, datasets).
+# The ROS-free core: rope world, parameters, renderer, datasets (the arm's kinematics: panda_model).
 add_library(${PROJECT_NAME}
   src/camera_renderer.cpp
   src/dataset_generator.cpp
-  src/joint_trajectory.cpp
-  src/panda_kinematics.cpp
   src/rope_params.cpp
   src/rope_world.cpp)
 target_link_libraries(${PROJECT_NAME} ${catkin_LIBRARIES} ${BULLET_LIBRARIES} ${OpenCV_LIBS}
@@ -56,8 +54,7 @@ install(DIRECTORY config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
   add_rostest(test/sim_node.test DEPENDENCIES sim_node)
-  foreach(name rope_params dataset_generator joint_trajectory camera_renderer panda_kinematics
-               rope_world)
+  foreach(name rope_params dataset_generator camera_renderer rope_world)
     catkin_add_gtest(test_${name} test/test_${name}.cpp)
     target_link_libraries(test_${name} ${PROJECT_NAME} gtest_main)
   endforeach()

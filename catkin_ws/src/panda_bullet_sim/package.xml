@@ -20,6 +20,7 @@
   <depend>roslib</depend>
   <depend>visualization_msgs</depend>
   <depend>geometry_msgs</depend>
+  <depend>panda_model</depend>
   <depend>bullet</depend>
   <depend>eigen</depend>
   <depend>libopencv-dev</depend>

@@ -10,7 +10,7 @@
 
 #include <H5Cpp.h>
 
-#include "panda_bullet_sim/panda_kinematics.h"
+#include "panda_model/panda_kinematics.h"
 #include "panda_bullet_sim/rope_world.h"
 #include "panda_bullet_sim/sim_config.h"
 
@@ -111,7 +111,7 @@ JointVector armAbove(const PandaKinematics& kinematics, const Eigen::Vector2d& x
   std::uniform_real_distribution<double> height(0.03, 0.2), yaw(-M_PI, M_PI);
   try {
     return kinematics.inverseTopDownInTable({xy.x(), xy.y(), height(rng)}, yaw(rng));
-  } catch (const UnreachableError&) {
+  } catch (const panda_model::UnreachableError&) {
     return fallback;
   }
 }

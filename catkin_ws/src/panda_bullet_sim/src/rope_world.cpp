@@ -113,7 +113,7 @@ void RopeWorld::buildRope(const rope_common::Polyline& nodes_xyz) {
 
   // Structural links with the rest length of a straight rope of the right length, and bending
   // links between nodes i and i + 2. The bending links' rest lengths are the shape the rope
-  // lies in (relaxBending): a rope on a table stays where it was put. With a straight rest shape
+  // lies in (keepShape): a rope on a table stays where it was put. With a straight rest shape
   // the rope creeps forever, since Bullet's soft-body friction is kinetic only (no stiction).
   const double segment = params_.length_m / (n - 1);
   rope_->m_materials[0]->m_kLST = params_.linear_stiffness;
@@ -127,7 +127,7 @@ void RopeWorld::buildRope(const rope_common::Polyline& nodes_xyz) {
     btSoftBody::Link& link = rope_->m_links[l];
     if (link.m_material == rope_->m_materials[0]) link.m_rl = segment;
   }
-  relaxBending();
+  keepShape();
   btSoftBody::Config& cfg = rope_->m_cfg;
   cfg.piterations = params_.solver_iterations;
   cfg.kDP = params_.damping;
@@ -148,7 +148,7 @@ void RopeWorld::buildRope(const rope_common::Polyline& nodes_xyz) {
   world_->addSoftBody(rope_);
 }
 
-void RopeWorld::relaxBending() {
+void RopeWorld::keepShape() {
   // The rest length of the link from node i to i + 2 keeps the current angle at node i + 1 with
   // both segments at their rest length: chord / (|segment 1| + |segment 2|) times 2 segments.
   // Taking the current chord itself would lock in any stretch of the two segments.
@@ -189,7 +189,7 @@ void RopeWorld::reset(const rope_common::Polyline& planar) {
   buildRope(nodes);
   settle();
   checkStable();
-  relaxBending();
+  keepShape();
 }
 
 void RopeWorld::resetRandom(std::mt19937_64& rng) {
@@ -241,7 +241,7 @@ ActionReport RopeWorld::applyAction(int node, const Eigen::Vector2d& displacemen
   const int dwell = static_cast<int>(std::lround(params_.dwell_s / params_.time_step_s));
   for (int k = 0; k < dwell; ++k, ++report.steps) step();
   release();
-  relaxBending();  // a rope keeps the shape it was put in: no spring back to the old one
+  keepShape();  // a rope keeps the shape it was put in: no spring back to the old one
   const int before = static_cast<int>(std::lround(sim_time_s_ / params_.time_step_s));
   report.settled = settle();
   report.steps += static_cast<int>(std::lround(sim_time_s_ / params_.time_step_s)) - before;

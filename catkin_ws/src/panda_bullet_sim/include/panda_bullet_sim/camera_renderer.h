@@ -13,11 +13,17 @@
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
-#include "panda_bullet_sim/panda_kinematics.h"
+#include "panda_model/panda_kinematics.h"
 #include "rope_common/rope_geometry.h"
 #include "rope_common/topdown_camera.h"
 
 namespace panda_bullet_sim {
+
+// The simulated arm is the panda_model one (the executor plans with the same kinematics).
+using panda_model::JointVector;
+using panda_model::kPandaJoints;
+using panda_model::PandaKinematics;
+using panda_model::PandaLimits;
 
 enum class Domain { kPlain, kReal };
 

@@ -84,9 +84,11 @@ class RopeWorld {
   /// Anchors the simulation node nearest the gripper if it is within `capture_radius_m`;
   /// returns the grasped state point index (0..64) or -1.
   int grasp(double capture_radius_m);
-  /// Releases whatever is grasped (the rope's bending rest shape becomes its current shape once
-  /// it has settled: call settle()).
+  /// Releases whatever is grasped; the bending rest shape stays as it was (see keepShape()).
   void release();
+  /// Makes the current shape the bending links' rest shape: a rope stays where it was put
+  /// (applyAction does it at each release; sim_node's release service too).
+  void keepShape();
   /// State point index (0..64) grasped now, or -1.
   int graspedNode() const;
   /// Advances the physics by one step. Throws RopeInstabilityError.
@@ -98,8 +100,6 @@ class RopeWorld {
 
  private:
   void buildRope(const rope_common::Polyline& nodes_xyz);
-  /// Makes the current shape the bending links' rest shape.
-  void relaxBending();
   void moveGripperTo(const Eigen::Vector3d& target, ActionReport& report);
   void placeGripper(const Eigen::Vector3d& tcp_m);
   int simNodeOfStatePoint(int node) const;

@@ -21,7 +21,7 @@
 #include <visualization_msgs/MarkerArray.h>
 
 #include "panda_bullet_sim/camera_renderer.h"
-#include "panda_bullet_sim/joint_trajectory.h"
+#include "panda_model/joint_trajectory.h"
 #include "panda_bullet_sim/rope_world.h"
 #include "panda_bullet_sim/sim_config.h"
 #include "rope_common/rope_markers.h"
@@ -33,6 +33,10 @@
 
 namespace panda_bullet_sim {
 namespace {
+
+using panda_model::JointTrajectory;
+using panda_model::TrajectoryCheck;
+using panda_model::TrajectoryPoint;
 
 const char* const kJointNames[kPandaJoints] = {"panda_joint1", "panda_joint2", "panda_joint3",
                                                "panda_joint4", "panda_joint5", "panda_joint6",
@@ -291,6 +295,7 @@ class SimNode {
   bool onRelease(rope_msgs::Release::Request&, rope_msgs::Release::Response& response) {
     std::lock_guard<std::mutex> lock(mutex_);
     world_->release();
+    world_->keepShape();  // as after a dataset action: the rope stays as it was put down
     response.success = true;
     return true;
   }

@@ -67,7 +67,7 @@ int main(int argc, char** argv) {
         try {
           q = kinematics.inverseTopDownInTable({state(node, 0), state(node, 1), 0.05}, 0.0);
           break;
-        } catch (const UnreachableError&) {
+        } catch (const panda_model::UnreachableError&) {
         }
       }
       tiles.push_back(label(renderer.renderTopDown(world.nodePositions(), look, q, rng),

@@ -1,11 +1,11 @@
-#include "panda_bullet_sim/panda_kinematics.h"
+#include "panda_model/panda_kinematics.h"
 
 #include <cmath>
 #include <sstream>
 
 #include <Eigen/Dense>
 
-namespace panda_bullet_sim {
+namespace panda_model {
 namespace {
 
 // Franka's modified DH table (a, d, alpha per joint, then the flange), metres and radians.
@@ -167,4 +167,4 @@ JointVector PandaKinematics::inverseTopDownInTable(const Eigen::Vector3d& tcp_m,
   return inverseTopDown(in_base, yaw_rad - base_yaw, seed);
 }
 
-}  // namespace panda_bullet_sim
+}  // namespace panda_model

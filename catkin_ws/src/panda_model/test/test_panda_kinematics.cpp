@@ -1,12 +1,12 @@
-// Tests of panda_bullet_sim/panda_kinematics.h: a known pose, IK against FK, limits.
+// Tests of panda_model/panda_kinematics.h: a known pose, IK against FK, limits.
 #include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
 
-#include "panda_bullet_sim/panda_kinematics.h"
+#include "panda_model/panda_kinematics.h"
 
-namespace panda_bullet_sim {
+namespace panda_model {
 namespace {
 
 TEST(PandaKinematicsTest, ReadyPosePutsTheTcpAtItsKnownPlacePointingDown) {
@@ -81,4 +81,4 @@ TEST(PandaKinematicsTest, LimitViolationNamesJointAndValue) {
 }
 
 }  // namespace
-}  // namespace panda_bullet_sim
+}  // namespace panda_model

@@ -6,9 +6,9 @@
 #include <string>
 #include <vector>
 
-#include "panda_bullet_sim/panda_kinematics.h"
+#include "panda_model/panda_kinematics.h"
 
-namespace panda_bullet_sim {
+namespace panda_model {
 
 struct TrajectoryPoint {
   JointVector positions = JointVector::Zero();  ///< radians
@@ -52,4 +52,4 @@ class JointTrajectory {
   std::vector<TrajectoryPoint> points_;
 };
 
-}  // namespace panda_bullet_sim
+}  // namespace panda_model

@@ -1,9 +1,9 @@
-// Tests of panda_bullet_sim/joint_trajectory.h: each refusal with its reason, and sampling.
+// Tests of panda_model/joint_trajectory.h: each refusal with its reason, and sampling.
 #include <gtest/gtest.h>
 
-#include "panda_bullet_sim/joint_trajectory.h"
+#include "panda_model/joint_trajectory.h"
 
-namespace panda_bullet_sim {
+namespace panda_model {
 namespace {
 
 JointTrajectory twoPoints(double dq, double dt) {
@@ -49,4 +49,4 @@ TEST(JointTrajectoryTest, RefusesWhatBreaksTheLimits) {
 }
 
 }  // namespace
-}  // namespace panda_bullet_sim
+}  // namespace panda_model

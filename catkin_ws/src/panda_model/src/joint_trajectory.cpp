@@ -1,9 +1,9 @@
-#include "panda_bullet_sim/joint_trajectory.h"
+#include "panda_model/joint_trajectory.h"
 
 #include <cmath>
 #include <sstream>
 
-namespace panda_bullet_sim {
+namespace panda_model {
 namespace {
 
 constexpr double kVelocitySlack = 1.01;
@@ -89,4 +89,4 @@ JointVector JointTrajectory::sample(const JointVector& start, double t_s) const 
   return from;
 }
 
-}  // namespace panda_bullet_sim
+}  // namespace panda_model

@@ -11,7 +11,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
-namespace panda_bullet_sim {
+namespace panda_model {
 
 constexpr int kPandaJoints = 7;
 using JointVector = Eigen::Matrix<double, kPandaJoints, 1>;
@@ -72,4 +72,4 @@ class PandaKinematics {
   Eigen::Isometry3d base_in_table_;
 };
 
-}  // namespace panda_bullet_sim
+}  // namespace panda_model
