@@ -9,7 +9,7 @@ set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 add_compile_options(-Wall -Wextra)
 
-set(CATKIN_COMPONENTS roscpp actionlib rope_msgs rope_common trajectory_msgs)
+set(CATKIN_COMPONENTS roscpp actionlib rope_msgs rope_common trajectory_msgs panda_model)
 find_package(catkin REQUIRED COMPONENTS ${CATKIN_COMPONENTS})
 find_package(Eigen3 REQUIRED)
 # Built by scripts/setup into .deps/ruckig-<version> and passed in as ruckig_DIR.
@@ -24,8 +24,9 @@ catkin_package(
 include_directories(include)
 include_directories(SYSTEM ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIRS})
 
-# The ROS-free core: candidate sequences, the MPPI planner, Ruckig gripper motions.
+# The ROS-free core: candidate sequences, the MPPI planner, Ruckig gripper motions, the executor.
 add_library(${PROJECT_NAME}
+  src/action_executor.cpp
   src/candidate_actions.cpp
   src/cartesian_motion.cpp
   src/mppi_planner.cpp)
@@ -38,7 +39,7 @@ install(TARGETS ${PROJECT_NAME}
 install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)
-  foreach(name candidate_actions mppi_planner cartesian_motion)
+  foreach(name candidate_actions mppi_planner cartesian_motion action_executor)
     catkin_add_gtest(test_${name} test/test_${name}.cpp)
     target_link_libraries(test_${name} ${PROJECT_NAME} gtest_main)
   endforeach()

@@ -15,6 +15,7 @@
   <depend>rope_msgs</depend>
   <depend>rope_common</depend>
   <depend>trajectory_msgs</depend>
+  <depend>panda_model</depend>
   <depend>eigen</depend>
   <!-- Ruckig 0.19.4 (C++) is not in Debian: scripts/setup builds it from its PyPI sources. -->
   <test_depend>gtest</test_depend>

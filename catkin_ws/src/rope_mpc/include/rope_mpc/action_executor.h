@@ -1,0 +1,105 @@
+// The executor's core (ROS-free): one rope action (grasp a point, move it, let go) becomes the
+// gripper waypoints of paper Sec. IV-A, Ruckig motions between them under the Panda's Cartesian
+// limits, and joint trajectories through inverse kinematics, every one checked against the
+// joint limits before anything is sent. mppi_node sends the steps to the arm in order.
+#pragma once
+
+#include <stdexcept>
+#include <cstdint>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "panda_model/joint_trajectory.h"
+#include "panda_model/panda_kinematics.h"
+#include "rope_mpc/cartesian_motion.h"
+
+namespace rope_mpc {
+
+struct ExecutorParams {
+  double approach_height_m = 0.10;  ///< TCP height above the table before and after an action
+  double grasp_height_m = 0.006;    ///< TCP height at the grasp: the rope's axis (its radius)
+  double lift_height_m = 0.02;      ///< lift while carrying (the datasets' grasp_height_m)
+  double control_rate_hz = 100.0;   ///< joint trajectory samples per second
+  CartesianLimits limits;           ///< Franka's Cartesian limits (free motion)
+  double descend_speed_fraction = 0.25;  ///< limits scale going down to and up from the rope
+  /// Limits scale while carrying the rope: 0.15 of 1.7 m/s peaks at 0.25 m/s, the speed the
+  /// dynamics datasets were recorded at (panda_bullet_sim's max_speed_mps).
+  double carry_speed_fraction = 0.15;
+  /// A move whose joint velocities would exceed Franka's limits is slowed by the overshoot and
+  /// planned again, at most this many times, before the action is refused.
+  int max_retimes = 3;
+
+  /// Throws std::invalid_argument naming the field for a value out of range.
+  void validate() const;
+};
+
+/// One step of an action, in execution order.
+struct ExecutionStep {
+  enum class Kind { kMove, kGrasp, kRelease };
+  Kind kind = Kind::kMove;
+  std::string name;                       ///< "approach", "descend", "grasp", "carry", ...
+  panda_model::JointTrajectory trajectory;  ///< kMove only: checked, first point at time 0
+  std::vector<CartesianSample> cartesian;   ///< kMove only: the TCP motion it follows (`table`)
+};
+
+struct ExecutionPlan {
+  std::vector<ExecutionStep> steps;
+  panda_model::JointVector final_q = panda_model::JointVector::Zero();
+  double duration_s = 0.0;  ///< the moves' total, seconds
+};
+
+/// An action that cannot be executed: the step, and why (a Ruckig result code, an IK failure, a
+/// trajectory check that failed). Nothing of a refused plan is to be sent.
+class ExecutionError : public std::runtime_error {
+ public:
+  enum class Cause { kMotion, kInverseKinematics, kTrajectoryCheck, kInput };
+  ExecutionError(const std::string& what, Cause cause, int code = 0)
+      : std::runtime_error(what), cause(cause), code(code) {}
+  Cause cause;
+  int code;  ///< Ruckig's result code (kMotion) or the FollowTrajectory error code (kTrajectoryCheck)
+};
+
+class ActionExecutor {
+ public:
+  /// Throws std::invalid_argument for bad parameters.
+  ActionExecutor(const panda_model::PandaKinematics& kinematics, ExecutorParams params);
+
+  /// Every step of one action from joint angles `q_start`: approach (above the grasp point, the
+  /// gripper turned to `yaw_rad`), descend, grasp, carry (lift by lift_height_m, across by
+  /// `displacement_m`, down), release, retreat (up to approach height).
+  /// @param grasp_point_m  the rope point to grasp, metres, frame `table`
+  /// @param displacement_m where to move it, metres, frame `table`
+  /// @param yaw_rad        gripper yaw about the table's z axis (fingers close across the rope
+  ///                       when it is the rope's tangent direction + pi/2)
+  /// Throws ExecutionError naming the step and the reason.
+  ExecutionPlan plan(const Eigen::Vector2d& grasp_point_m, const Eigen::Vector2d& displacement_m,
+                     double yaw_rad, const panda_model::JointVector& q_start) const;
+
+  /// Whether the TCP can point down at `point_m` (`table`) at grasp and at approach height.
+  /// Answered for the centre of the 1 cm cell the point lies in and cached (the planner asks for
+  /// hundreds of points per step); not thread-safe.
+  bool reachable(const Eigen::Vector2d& point_m) const;
+
+  /// The TCP's yaw about the table's z axis at joint angles q.
+  double tcpYaw(const panda_model::JointVector& q) const;
+
+  const ExecutorParams& params() const { return params_; }
+  const panda_model::PandaKinematics& kinematics() const { return kinematics_; }
+
+ private:
+  ExecutionPlan planWithYaw(const Eigen::Vector2d& grasp_point_m,
+                            const Eigen::Vector2d& displacement_m, double yaw_rad,
+                            const panda_model::JointVector& q_start) const;
+  /// A checked joint trajectory from `q` (at rest at waypoints.front()) through `waypoints`.
+  ExecutionStep move(const std::string& name, const std::vector<Waypoint>& waypoints,
+                     const CartesianLimits& limits, const panda_model::JointVector& q) const;
+
+  panda_model::PandaKinematics kinematics_;
+  ExecutorParams params_;
+  mutable std::unordered_map<std::int64_t, bool> reachable_cells_;
+};
+
+}  // namespace rope_mpc

@@ -1,0 +1,237 @@
+#include "rope_mpc/action_executor.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+namespace rope_mpc {
+namespace {
+
+using panda_model::JointVector;
+using panda_model::kPandaJoints;
+
+/// Larger joint steps between two samples are a jump between IK branches, not a motion.
+constexpr double kMaxJointStepRad = 1.0;
+
+void requireFinitePositive(double value, const std::string& field) {
+  if (!(std::isfinite(value) && value > 0.0)) {
+    std::ostringstream text;
+    text << "executor parameter " << field << " is " << value << ", expected > 0";
+    throw std::invalid_argument(text.str());
+  }
+}
+
+void requireFraction(double value, const std::string& field) {
+  if (!(value > 0.0 && value <= 1.0)) {
+    std::ostringstream text;
+    text << "executor parameter " << field << " is " << value << ", expected in (0, 1]";
+    throw std::invalid_argument(text.str());
+  }
+}
+
+/// The yaw equivalent to `yaw` for a parallel gripper (yaw + k pi) nearest `reference`.
+double nearestGripperYaw(double yaw, double reference) {
+  return yaw + M_PI * std::round((reference - yaw) / M_PI);
+}
+
+}  // namespace
+
+void ExecutorParams::validate() const {
+  requireFinitePositive(approach_height_m, "approach_height_m");
+  if (!(std::isfinite(grasp_height_m) && grasp_height_m >= 0.0 && grasp_height_m < approach_height_m)) {
+    std::ostringstream text;
+    text << "executor parameter grasp_height_m is " << grasp_height_m
+         << ", expected in [0, approach_height_m = " << approach_height_m << ")";
+    throw std::invalid_argument(text.str());
+  }
+  if (!(std::isfinite(lift_height_m) && lift_height_m >= 0.0 &&
+        grasp_height_m + lift_height_m <= approach_height_m)) {
+    std::ostringstream text;
+    text << "executor parameter lift_height_m is " << lift_height_m
+         << ", expected >= 0 and grasp_height_m + lift_height_m <= approach_height_m";
+    throw std::invalid_argument(text.str());
+  }
+  requireFinitePositive(control_rate_hz, "control_rate_hz");
+  limits.validate();
+  requireFraction(descend_speed_fraction, "descend_speed_fraction");
+  requireFraction(carry_speed_fraction, "carry_speed_fraction");
+  if (max_retimes < 0) {
+    throw std::invalid_argument("executor parameter max_retimes is " + std::to_string(max_retimes) +
+                                ", expected >= 0");
+  }
+}
+
+ActionExecutor::ActionExecutor(const panda_model::PandaKinematics& kinematics, ExecutorParams params)
+    : kinematics_(kinematics), params_(std::move(params)) {
+  params_.validate();
+}
+
+double ActionExecutor::tcpYaw(const JointVector& q) const {
+  const Eigen::Matrix3d r = kinematics_.tcpPoseInTable(q).linear();
+  return std::atan2(r(1, 0), r(0, 0));
+}
+
+bool ActionExecutor::reachable(const Eigen::Vector2d& point_m) const {
+  constexpr double kCellM = 0.01;
+  if (!point_m.allFinite() || point_m.cwiseAbs().maxCoeff() > 100.0) return false;
+  const auto ix = static_cast<std::int64_t>(std::floor(point_m.x() / kCellM));
+  const auto iy = static_cast<std::int64_t>(std::floor(point_m.y() / kCellM));
+  const std::int64_t key = (ix + (1 << 20)) * (std::int64_t{1} << 21) + (iy + (1 << 20));
+  if (const auto found = reachable_cells_.find(key); found != reachable_cells_.end()) return found->second;
+  const Eigen::Vector2d centre((ix + 0.5) * kCellM, (iy + 0.5) * kCellM);
+  bool ok = true;
+  try {
+    for (const double z : {params_.grasp_height_m, params_.approach_height_m}) {
+      kinematics_.inverseTopDownInTable(Eigen::Vector3d(centre.x(), centre.y(), z), 0.0);
+    }
+  } catch (const panda_model::UnreachableError&) {
+    ok = false;
+  }
+  reachable_cells_.emplace(key, ok);
+  return ok;
+}
+
+ExecutionStep ActionExecutor::move(const std::string& name, const std::vector<Waypoint>& waypoints,
+                                   const CartesianLimits& limits, const JointVector& q) const {
+  const JointVector vmax = panda_model::PandaLimits::velocityMax();
+  const double period = 1.0 / params_.control_rate_hz;
+  CartesianLimits current = limits;
+  double worst_ratio = 0.0;
+  for (int attempt = 0; attempt <= params_.max_retimes; ++attempt) {
+    ExecutionStep step;
+    step.kind = ExecutionStep::Kind::kMove;
+    step.name = name;
+    try {
+      step.cartesian = sampleMotion(waypoints, current, period);
+    } catch (const MotionError& error) {
+      throw ExecutionError(name + ": Ruckig cannot plan the motion (result code " +
+                               std::to_string(error.code) + "): " + error.what(),
+                           ExecutionError::Cause::kMotion, error.code);
+    }
+    // Joint angles along the motion, each IK seeded by the previous sample (continuity).
+    std::vector<JointVector> qs{q};
+    for (std::size_t s = 1; s < step.cartesian.size(); ++s) {
+      const CartesianSample& sample = step.cartesian[s];
+      try {
+        qs.push_back(kinematics_.inverseTopDownInTable(sample.position_m, sample.yaw_rad, qs.back()));
+      } catch (const panda_model::UnreachableError& error) {
+        std::ostringstream text;
+        text << name << " at t = " << sample.time_s << " s: " << error.what();
+        throw ExecutionError(text.str(), ExecutionError::Cause::kInverseKinematics);
+      }
+      const double jump = (qs.back() - qs[qs.size() - 2]).cwiseAbs().maxCoeff();
+      if (jump > kMaxJointStepRad) {
+        std::ostringstream text;
+        text << name << " at t = " << sample.time_s << " s: the inverse kinematics jumps by " << jump
+             << " rad between two samples (another solution branch), limit " << kMaxJointStepRad;
+        throw ExecutionError(text.str(), ExecutionError::Cause::kInverseKinematics);
+      }
+    }
+    // Velocities: central differences inside, zero at the ends (the motion starts and ends at rest).
+    std::vector<panda_model::TrajectoryPoint> points(qs.size());
+    worst_ratio = 0.0;
+    for (std::size_t s = 0; s < qs.size(); ++s) {
+      points[s].positions = qs[s];
+      points[s].time_from_start_s = step.cartesian[s].time_s;
+      JointVector v = JointVector::Zero();
+      if (s > 0 && s + 1 < qs.size()) {
+        v = (qs[s + 1] - qs[s - 1]) / (step.cartesian[s + 1].time_s - step.cartesian[s - 1].time_s);
+      }
+      if (s > 0) {
+        const JointVector implied = (qs[s] - qs[s - 1]) / (step.cartesian[s].time_s - step.cartesian[s - 1].time_s);
+        worst_ratio = std::max(worst_ratio, implied.cwiseAbs().cwiseQuotient(vmax).maxCoeff());
+      }
+      worst_ratio = std::max(worst_ratio, v.cwiseAbs().cwiseQuotient(vmax).maxCoeff());
+      points[s].velocities.assign(v.data(), v.data() + kPandaJoints);
+    }
+    if (worst_ratio > 1.0) {
+      // Slow the whole motion by the overshoot (with a margin) and plan it again.
+      current = current.scaled(std::min(1.0, 0.95 / worst_ratio));
+      continue;
+    }
+    step.trajectory = panda_model::JointTrajectory(std::move(points));
+    const panda_model::TrajectoryCheck check = step.trajectory.check(q);
+    if (!check.ok()) {
+      throw ExecutionError(name + ": the joint trajectory fails its check: " + check.message,
+                           ExecutionError::Cause::kTrajectoryCheck, static_cast<int>(check.error));
+    }
+    return step;
+  }
+  std::ostringstream text;
+  text << name << ": joint velocities stay " << worst_ratio << " times Franka's limits after "
+       << params_.max_retimes << " slower replans";
+  throw ExecutionError(text.str(), ExecutionError::Cause::kTrajectoryCheck,
+                       static_cast<int>(panda_model::TrajectoryError::kVelocityLimit));
+}
+
+ExecutionPlan ActionExecutor::plan(const Eigen::Vector2d& grasp_point_m,
+                                   const Eigen::Vector2d& displacement_m, double yaw_rad,
+                                   const JointVector& q_start) const {
+  if (!grasp_point_m.allFinite() || !displacement_m.allFinite() || !std::isfinite(yaw_rad)) {
+    std::ostringstream text;
+    text << "action is not finite: grasp point (" << grasp_point_m.transpose() << ") m, displacement ("
+         << displacement_m.transpose() << ") m, yaw " << yaw_rad << " rad";
+    throw ExecutionError(text.str(), ExecutionError::Cause::kInput);
+  }
+  if (!q_start.allFinite()) {
+    throw ExecutionError("joint state is not finite", ExecutionError::Cause::kInput);
+  }
+  // A parallel gripper grasps the same with yaw + pi: the turn nearest the current yaw first,
+  // then the two others (joint 7 may reach its limit on the way to the first).
+  const double nearest = nearestGripperYaw(yaw_rad, tcpYaw(q_start));
+  std::string reasons;
+  for (const double yaw : {nearest, nearest + M_PI, nearest - M_PI}) {
+    try {
+      return planWithYaw(grasp_point_m, displacement_m, yaw, q_start);
+    } catch (const ExecutionError& error) {
+      if (error.cause != ExecutionError::Cause::kInverseKinematics) throw;
+      if (!reasons.empty()) reasons += "; ";
+      std::ostringstream text;
+      text << "with yaw " << yaw << " rad: " << error.what();
+      reasons += text.str();
+    }
+  }
+  throw ExecutionError(reasons, ExecutionError::Cause::kInverseKinematics);
+}
+
+ExecutionPlan ActionExecutor::planWithYaw(const Eigen::Vector2d& grasp_point_m,
+                                          const Eigen::Vector2d& displacement_m, double yaw,
+                                          const JointVector& q_start) const {
+  const Waypoint start{kinematics_.tcpPoseInTable(q_start).translation(), tcpYaw(q_start)};
+  const Eigen::Vector2d target = grasp_point_m + displacement_m;
+  const auto at = [yaw](const Eigen::Vector2d& xy, double z) {
+    return Waypoint{Eigen::Vector3d(xy.x(), xy.y(), z), yaw};
+  };
+  const double grasp_z = params_.grasp_height_m, up_z = params_.approach_height_m;
+  const double carry_z = grasp_z + params_.lift_height_m;
+  const CartesianLimits slow = params_.limits.scaled(params_.descend_speed_fraction);
+  const CartesianLimits carry = params_.limits.scaled(params_.carry_speed_fraction);
+
+  ExecutionPlan result;
+  JointVector q = q_start;
+  const auto add_move = [&](const std::string& name, const std::vector<Waypoint>& waypoints,
+                            const CartesianLimits& limits) {
+    ExecutionStep step = move(name, waypoints, limits, q);
+    if (step.trajectory.duration() <= 0.0) return;  // already there
+    q = step.trajectory.points().back().positions;
+    result.duration_s += step.trajectory.duration();
+    result.steps.push_back(std::move(step));
+  };
+  const auto add_gripper = [&](ExecutionStep::Kind kind, const std::string& name) {
+    ExecutionStep step;
+    step.kind = kind;
+    step.name = name;
+    result.steps.push_back(std::move(step));
+  };
+  add_move("approach", {start, at(grasp_point_m, up_z)}, params_.limits);
+  add_move("descend", {at(grasp_point_m, up_z), at(grasp_point_m, grasp_z)}, slow);
+  add_gripper(ExecutionStep::Kind::kGrasp, "grasp");
+  add_move("carry", {at(grasp_point_m, grasp_z), at(grasp_point_m, carry_z), at(target, carry_z),
+                     at(target, grasp_z)}, carry);
+  add_gripper(ExecutionStep::Kind::kRelease, "release");
+  add_move("retreat", {at(target, grasp_z), at(target, up_z)}, slow);
+  result.final_q = q;
+  return result;
+}
+
+}  // namespace rope_mpc

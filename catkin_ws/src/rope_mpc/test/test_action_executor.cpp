@@ -1,0 +1,163 @@
+// Tests of rope_mpc/action_executor.h: the waypoints of an action reached through forward
+// kinematics, checked joint trajectories within Franka's limits over random actions, and each
+// refusal with its cause.
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "rope_mpc/action_executor.h"
+
+namespace rope_mpc {
+namespace {
+
+using panda_model::JointVector;
+using panda_model::PandaLimits;
+
+panda_model::PandaKinematics cellKinematics() {
+  // The simulated cell: the base 0.5 m behind the workspace centre, facing +x.
+  Eigen::Isometry3d base = Eigen::Isometry3d::Identity();
+  base.translation() << -0.5, 0.0, 0.0;
+  return panda_model::PandaKinematics(base);
+}
+
+Eigen::Vector3d tcpAt(const ActionExecutor& executor, const JointVector& q) {
+  return executor.kinematics().tcpPoseInTable(q).translation();
+}
+
+TEST(ActionExecutor, StepsReachTheActionsWaypoints) {
+  const ActionExecutor executor(cellKinematics(), ExecutorParams{});
+  const Eigen::Vector2d grasp(0.1, 0.15), displacement(0.02, -0.01);
+  const ExecutionPlan plan = executor.plan(grasp, displacement, 0.3, PandaLimits::ready());
+  std::vector<std::string> names;
+  for (const auto& step : plan.steps) names.push_back(step.name);
+  EXPECT_EQ(names, (std::vector<std::string>{"approach", "descend", "grasp", "carry", "release",
+                                             "retreat"}));
+  const ExecutorParams& p = executor.params();
+  // FK of each move's last joint angles is the waypoint it was meant to reach (IK tolerance).
+  const auto end_of = [&](const std::string& name) {
+    for (const auto& step : plan.steps)
+      if (step.name == name) return tcpAt(executor, step.trajectory.points().back().positions);
+    ADD_FAILURE() << "no step " << name;
+    return Eigen::Vector3d(Eigen::Vector3d::Zero());
+  };
+  EXPECT_LT((end_of("approach") - Eigen::Vector3d(0.1, 0.15, p.approach_height_m)).norm(), 1e-3);
+  EXPECT_LT((end_of("descend") - Eigen::Vector3d(0.1, 0.15, p.grasp_height_m)).norm(), 1e-3);
+  EXPECT_LT((end_of("carry") - Eigen::Vector3d(0.12, 0.14, p.grasp_height_m)).norm(), 1e-3);
+  EXPECT_LT((end_of("retreat") - Eigen::Vector3d(0.12, 0.14, p.approach_height_m)).norm(), 1e-3);
+  EXPECT_LT((tcpAt(executor, plan.final_q) - end_of("retreat")).norm(), 1e-9);
+  // The carry lifts by lift_height_m and no higher.
+  double highest = 0.0;
+  for (const auto& step : plan.steps)
+    if (step.name == "carry")
+      for (const auto& s : step.cartesian) highest = std::max(highest, s.position_m.z());
+  EXPECT_NEAR(highest, p.grasp_height_m + p.lift_height_m, 1e-9);
+  // The gripper is turned to the requested yaw (or yaw + pi: a parallel gripper is symmetric).
+  const double yaw = executor.tcpYaw(plan.final_q);
+  EXPECT_NEAR(std::remainder(yaw - 0.3, M_PI), 0.0, 1e-3);
+}
+
+TEST(ActionExecutor, RandomActionsGiveCheckedTrajectoriesWithinTheLimits) {
+  const ActionExecutor executor(cellKinematics(), ExecutorParams{});
+  const JointVector vmax = PandaLimits::velocityMax();
+  const CartesianLimits& limits = executor.params().limits;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> x(-0.15, 0.35), y(-0.35, 0.35), yaw(-M_PI, M_PI);
+  std::uniform_real_distribution<double> d(-0.03, 0.03);
+  JointVector q = PandaLimits::ready();
+  int planned = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    const Eigen::Vector2d grasp(x(rng), y(rng)), displacement(d(rng), d(rng));
+    ExecutionPlan plan;
+    try {
+      plan = executor.plan(grasp, displacement, yaw(rng), q);
+    } catch (const ExecutionError& error) {
+      // A refusal must come with a cause other than bad input, and say which step.
+      EXPECT_NE(error.cause, ExecutionError::Cause::kInput) << error.what();
+      continue;
+    }
+    ++planned;
+    JointVector from = q;
+    for (const auto& step : plan.steps) {
+      if (step.kind != ExecutionStep::Kind::kMove) continue;
+      const auto& points = step.trajectory.points();
+      ASSERT_TRUE(step.trajectory.check(from).ok()) << step.name << ": " << step.trajectory.check(from).message;
+      for (std::size_t i = 1; i < points.size(); ++i) {
+        const double dt = points[i].time_from_start_s - points[i - 1].time_from_start_s;
+        const JointVector implied = (points[i].positions - points[i - 1].positions) / dt;
+        for (int j = 0; j < panda_model::kPandaJoints; ++j) {
+          EXPECT_LE(std::abs(implied[j]), vmax[j]) << step.name << " point " << i << " joint " << j;
+          EXPECT_LE(std::abs(points[i].velocities[j]), vmax[j]);
+        }
+      }
+      for (const auto& s : step.cartesian) {
+        EXPECT_LE(s.velocity_mps.norm(), limits.max_velocity_mps * (1 + 1e-6));
+        EXPECT_LE(s.acceleration_mps2.norm(), limits.max_acceleration_mps2 * (1 + 1e-6));
+        EXPECT_LE(std::abs(s.yaw_rate_radps), limits.max_angular_velocity_radps * (1 + 1e-6));
+      }
+      from = points.back().positions;
+    }
+    q = plan.final_q;  // the next action starts where this one ended
+  }
+  EXPECT_GE(planned, 35) << "most actions in the near half of the workspace are reachable";
+}
+
+TEST(ActionExecutor, TooFastLimitsAreSlowedToTheJointVelocityLimits) {
+  ExecutorParams params;
+  params.limits.max_velocity_mps = 20.0;  // far beyond what the joints allow
+  params.limits.max_acceleration_mps2 = 200.0;
+  params.limits.max_jerk_mps3 = 1e5;
+  params.max_retimes = 6;
+  const ActionExecutor executor(cellKinematics(), params);
+  const ExecutionPlan plan = executor.plan({0.1, -0.25}, {0.0, 0.03}, 0.0, PandaLimits::ready());
+  const JointVector vmax = PandaLimits::velocityMax();
+  const auto& approach = plan.steps.front();
+  ASSERT_EQ(approach.name, "approach");
+  double peak_ratio = 0.0;
+  for (const auto& point : approach.trajectory.points())
+    peak_ratio = std::max(peak_ratio, Eigen::Map<const JointVector>(point.velocities.data())
+                                          .cwiseAbs().cwiseQuotient(vmax).maxCoeff());
+  EXPECT_LE(peak_ratio, 1.0);
+  EXPECT_GT(peak_ratio, 0.5) << "slowed by the overshoot, not to a crawl";
+
+  params.max_retimes = 0;
+  const ActionExecutor strict(cellKinematics(), params);
+  try {
+    strict.plan({0.1, -0.25}, {0.0, 0.03}, 0.0, PandaLimits::ready());
+    FAIL() << "expected a velocity-limit refusal";
+  } catch (const ExecutionError& error) {
+    EXPECT_EQ(error.cause, ExecutionError::Cause::kTrajectoryCheck);
+    EXPECT_EQ(error.code, static_cast<int>(panda_model::TrajectoryError::kVelocityLimit));
+    EXPECT_NE(std::string(error.what()).find("approach"), std::string::npos) << error.what();
+  }
+}
+
+TEST(ActionExecutor, UnreachableAndBadInputAreRefusedWithTheReason) {
+  const ActionExecutor executor(cellKinematics(), ExecutorParams{});
+  EXPECT_TRUE(executor.reachable({0.1, 0.0}));
+  EXPECT_FALSE(executor.reachable({1.5, 0.0}));   // 2 m from the base
+  EXPECT_FALSE(executor.reachable({-0.5, 0.0}));  // on the base itself
+  try {
+    executor.plan({1.5, 0.0}, {0.01, 0.0}, 0.0, PandaLimits::ready());
+    FAIL() << "expected an IK refusal";
+  } catch (const ExecutionError& error) {
+    EXPECT_EQ(error.cause, ExecutionError::Cause::kInverseKinematics);
+    EXPECT_NE(std::string(error.what()).find("approach"), std::string::npos) << error.what();
+  }
+  try {
+    executor.plan({0.1, NAN}, {0.01, 0.0}, 0.0, PandaLimits::ready());
+    FAIL() << "expected an input refusal";
+  } catch (const ExecutionError& error) {
+    EXPECT_EQ(error.cause, ExecutionError::Cause::kInput);
+    EXPECT_NE(std::string(error.what()).find("grasp point"), std::string::npos) << error.what();
+  }
+  ExecutorParams bad;
+  bad.grasp_height_m = 0.2;
+  EXPECT_THROW(ActionExecutor(cellKinematics(), bad), std::invalid_argument);
+  bad = ExecutorParams{};
+  bad.carry_speed_fraction = 0.0;
+  EXPECT_THROW(ActionExecutor(cellKinematics(), bad), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace rope_mpc
