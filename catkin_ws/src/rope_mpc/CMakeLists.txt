@@ -4,12 +4,14 @@ project(rope_mpc)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
-# Ruckig's headers need C++20.
-set(CMAKE_CXX_STANDARD 20)
+# C++17: ROS 1's generated message headers do not compile as C++20 (std::allocator<void>::rebind
+# is gone). Ruckig's headers need C++20, so only cartesian_motion.cpp, which keeps Ruckig behind
+# its header, is built as C++20 (the object library below).
+set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 add_compile_options(-Wall -Wextra)
 
-set(CATKIN_COMPONENTS roscpp actionlib rope_msgs rope_common trajectory_msgs panda_model)
+set(CATKIN_COMPONENTS roscpp actionlib rope_msgs rope_common trajectory_msgs panda_model tf2_ros sensor_msgs)
 find_package(catkin REQUIRED COMPONENTS ${CATKIN_COMPONENTS})
 find_package(Eigen3 REQUIRED)
 # Built by scripts/setup into .deps/ruckig-<version> and passed in as ruckig_DIR.
@@ -25,15 +27,24 @@ include_directories(include)
 include_directories(SYSTEM ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIRS})
 
 # The ROS-free core: candidate sequences, the MPPI planner, Ruckig gripper motions, the executor.
+add_library(${PROJECT_NAME}_motion OBJECT src/cartesian_motion.cpp)
+set_target_properties(${PROJECT_NAME}_motion PROPERTIES POSITION_INDEPENDENT_CODE ON CXX_STANDARD 20)
+target_link_libraries(${PROJECT_NAME}_motion PRIVATE ruckig::ruckig)
 add_library(${PROJECT_NAME}
   src/action_executor.cpp
   src/candidate_actions.cpp
-  src/cartesian_motion.cpp
-  src/mppi_planner.cpp)
-target_link_libraries(${PROJECT_NAME} ruckig::ruckig ${catkin_LIBRARIES})
+  src/mppi_planner.cpp
+  $<TARGET_OBJECTS:${PROJECT_NAME}_motion>)
+# Linked only: Ruckig's INTERFACE cxx_std_20 must not reach the C++17 code.
+target_link_libraries(${PROJECT_NAME} $<LINK_ONLY:ruckig::ruckig> ${catkin_LIBRARIES})
 add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
 
-install(TARGETS ${PROJECT_NAME}
+add_executable(mppi_node src/nodes/mppi_node.cpp)
+target_link_libraries(mppi_node ${PROJECT_NAME} ${catkin_LIBRARIES})
+add_dependencies(mppi_node ${catkin_EXPORTED_TARGETS})
+
+install(TARGETS ${PROJECT_NAME} mppi_node
+  RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
@@ -45,5 +56,3 @@ if(CATKIN_ENABLE_TESTING)
   endforeach()
 endif()
 
-# Not written yet: the executor (inverse kinematics, checked joint trajectories) and mppi_node
-# (see README.md).

@@ -16,6 +16,8 @@
   <depend>rope_common</depend>
   <depend>trajectory_msgs</depend>
   <depend>panda_model</depend>
+  <depend>tf2_ros</depend>
+  <depend>sensor_msgs</depend>
   <depend>eigen</depend>
   <!-- Ruckig 0.19.4 (C++) is not in Debian: scripts/setup builds it from its PyPI sources. -->
   <test_depend>gtest</test_depend>

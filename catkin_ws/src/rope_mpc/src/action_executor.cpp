@@ -223,7 +223,14 @@ ExecutionPlan ActionExecutor::planWithYaw(const Eigen::Vector2d& grasp_point_m,
     step.name = name;
     result.steps.push_back(std::move(step));
   };
-  add_move("approach", {start, at(grasp_point_m, up_z)}, params_.limits);
+  // From below approach height (after a failed grasp, say), straight up first: never sweep
+  // across the table at rope height.
+  std::vector<Waypoint> approach{start};
+  if (start.position_m.z() < up_z - 1e-3) {
+    approach.push_back({Eigen::Vector3d(start.position_m.x(), start.position_m.y(), up_z), start.yaw_rad});
+  }
+  approach.push_back(at(grasp_point_m, up_z));
+  add_move("approach", approach, params_.limits);
   add_move("descend", {at(grasp_point_m, up_z), at(grasp_point_m, grasp_z)}, slow);
   add_gripper(ExecutionStep::Kind::kGrasp, "grasp");
   add_move("carry", {at(grasp_point_m, grasp_z), at(grasp_point_m, carry_z), at(target, carry_z),

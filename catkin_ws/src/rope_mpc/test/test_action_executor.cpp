@@ -57,6 +57,23 @@ TEST(ActionExecutor, StepsReachTheActionsWaypoints) {
   EXPECT_NEAR(std::remainder(yaw - 0.3, M_PI), 0.0, 1e-3);
 }
 
+TEST(ActionExecutor, AnApproachFromRopeHeightGoesStraightUpFirst) {
+  const ActionExecutor executor(cellKinematics(), ExecutorParams{});
+  const ExecutorParams& p = executor.params();
+  // Joint angles with the TCP down at the rope, as after a grasp that found nothing.
+  const JointVector low = executor.kinematics().inverseTopDownInTable(
+      Eigen::Vector3d(0.0, 0.0, p.grasp_height_m), 0.0);
+  const ExecutionPlan plan = executor.plan({0.1, 0.2}, {0.01, 0.0}, 0.0, low);
+  const auto& approach = plan.steps.front().cartesian;
+  const Eigen::Vector2d below = approach.front().position_m.head<2>();
+  EXPECT_LT(below.norm(), 1e-5);
+  for (const auto& s : approach) {
+    if (s.position_m.z() < p.approach_height_m - 1e-6) {
+      EXPECT_LT((s.position_m.head<2>() - below).norm(), 1e-9) << "moved sideways below approach height";
+    }
+  }
+}
+
 TEST(ActionExecutor, RandomActionsGiveCheckedTrajectoriesWithinTheLimits) {
   const ActionExecutor executor(cellKinematics(), ExecutorParams{});
   const JointVector vmax = PandaLimits::velocityMax();

@@ -31,6 +31,15 @@ def cosine_learning_rate(start: float, final_fraction: float, progress: float) -
     return start * (low + (1 - low) * 0.5 * (1 + math.cos(math.pi * progress)))
 
 
+RESUME_IGNORED_OPTIONS = frozenset({"threads"})
+
+
+def _results_affecting(options: dict[str, Any] | None) -> dict[str, Any] | None:
+    if options is None:
+        return None
+    return {k: v for k, v in options.items() if k not in RESUME_IGNORED_OPTIONS}
+
+
 def resume_run(
     out_path: pathlib.Path,
     kind: str,
@@ -42,9 +51,11 @@ def resume_run(
     log: Callable[[str], None],
 ) -> tuple[list[dict[str, float]], int]:
     """Loads the weights, optimizer state and history of the run that wrote ``out_path`` and
-    returns (history, finished epochs); a checkpoint of another config or options is refused."""
+    returns (history, finished epochs); a checkpoint of another config or options is refused.
+    Options that change only the speed (``RESUME_IGNORED_OPTIONS``: the CPU threads) may differ."""
     payload = read_checkpoint(out_path, kind)
-    if payload["config"] != model_config or payload.get("options") != options:
+    saved_options = _results_affecting(payload.get("options"))
+    if payload["config"] != model_config or saved_options != _results_affecting(options):
         raise CheckpointError(
             f"checkpoint {out_path} was made with config {payload['config']} and options "
             f"{payload.get('options')}; this run has {model_config} and {options}: "
