@@ -36,7 +36,7 @@ target_link_libraries(${PROJECT_NAME} ${catkin_LIBRARIES} ${BULLET_LIBRARIES} ${
   ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} yaml-cpp)
 add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
 
-foreach(tool bench_sim contact_sheet generate_dataset)
+foreach(tool bench_sim contact_sheet generate_dataset rope_state_for_seed)
   add_executable(${tool} src/tools/${tool}.cpp)
   target_link_libraries(${tool} ${PROJECT_NAME})
 endforeach()
@@ -44,7 +44,7 @@ add_executable(sim_node src/nodes/sim_node.cpp)
 target_link_libraries(sim_node ${PROJECT_NAME} ${catkin_LIBRARIES})
 add_dependencies(sim_node ${catkin_EXPORTED_TARGETS})
 
-install(TARGETS ${PROJECT_NAME} bench_sim contact_sheet generate_dataset sim_node
+install(TARGETS ${PROJECT_NAME} bench_sim contact_sheet generate_dataset rope_state_for_seed sim_node
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

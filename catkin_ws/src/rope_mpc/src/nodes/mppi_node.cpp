@@ -115,6 +115,10 @@ class MppiNode {
     }
     goal_tolerance_m_ = param(pnh, "goal_tolerance_m", 0.02);
     max_steps_ = param(pnh, "max_steps", 100);
+
+    if (!(goal_tolerance_m_ >= 0.0) || max_steps_ < 0) {
+      throw std::invalid_argument("~goal_tolerance_m and ~max_steps must be >= 0");
+    }
     settle_time_s_ = param(pnh, "settle_time_s", 1.0);
     retry_wait_s_ = param(pnh, "retry_wait_s", 1.0);
     execute_ = param(pnh, "execute", true);
@@ -187,6 +191,15 @@ class MppiNode {
   }
 
   void onGoal(const rope_msgs::RopeState& msg) {
+    if (msg.points.empty()) {  // no points: no goal (a trial that ends cancels its goal)
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        goal_.reset();
+      }
+      ROS_INFO("goal cleared");
+      publishStatus(Status::IDLE, "goal cleared");
+      return;
+    }
     try {
       const RopePoints points = rope_common::ropeStateToEigen(msg, "rope/goal");
       const double outside = points.cwiseAbs().maxCoeff();
@@ -195,13 +208,21 @@ class MppiNode {
                                         " m from the table centre, outside the workspace (half side " +
                                         std::to_string(half_workspace_m_) + " m)");
       }
+      // Re-read with each goal, so that a trial can set its own budget and tolerance.
+      ros::NodeHandle pnh("~");
+      int max_steps = max_steps_;
+      double tolerance = goal_tolerance_m_;
+      pnh.getParam("max_steps", max_steps);
+      pnh.getParam("goal_tolerance_m", tolerance);
+      max_steps_ = max_steps;
+      goal_tolerance_m_ = tolerance;
       {
         std::lock_guard<std::mutex> lock(mutex_);
         goal_ = points;
         steps_ = 0;
         done_ = false;
       }
-      ROS_INFO("new goal");
+      ROS_INFO("new goal (~max_steps %d, ~goal_tolerance_m %g)", max_steps_.load(), goal_tolerance_m_.load());
       publishStatus(Status::IDLE, "new goal");
     } catch (const rope_common::MessageError& error) {
       ROS_ERROR("goal rejected: %s", error.what());
@@ -384,8 +405,10 @@ class MppiNode {
   ServiceRolloutModel model_;
   std::unique_ptr<ActionExecutor> executor_;
   std::unique_ptr<MppiPlanner> planner_;
-  int actions_per_plan_ = 1, max_steps_ = 100;
-  double goal_tolerance_m_ = 0.02, settle_time_s_ = 1.0, retry_wait_s_ = 1.0, half_workspace_m_ = 0.5;
+  int actions_per_plan_ = 1;
+  std::atomic<int> max_steps_{100};
+  std::atomic<double> goal_tolerance_m_{0.02};
+  double settle_time_s_ = 1.0, retry_wait_s_ = 1.0, half_workspace_m_ = 0.5;
   bool execute_ = true;
 
   std::mutex mutex_;  // guards what the callbacks write: state_, goal_, joints_, observe_after_

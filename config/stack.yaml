@@ -1,0 +1,39 @@
+# Parameters of the whole stack, loaded by scripts/start_stack with `rosparam load` at the root:
+# a top-level key is a global parameter, a key named after a node holds that node's private
+# parameters (~name). Every node's README lists its parameters and defaults; only what the stack
+# sets differently, or what a user tunes most, is written here. Units are in the names.
+
+workspace_m: 1.0          # side of the square top-down workspace, shared by every node
+use_sim_time: true        # the simulator publishes /clock and runs as fast as it can
+
+sim_node:
+  real_time_factor: 0.0   # 0: as fast as the CPU allows (the stack waits on sim time)
+  publish_rate_hz: 10.0
+  domain: plain           # plain | real (textured table, lighting, noise)
+  seed: 0
+
+rectify_node:
+  size_px: 224
+
+perception_node:
+  device: cpu
+  threads: 1
+  tracking: true          # seed the coarse level with mppi_node's predicted state
+
+refiner_node:
+  loss: gmm
+
+dynamics_server:
+  device: auto
+  threads: 1
+
+mppi_node:
+  a_max_m: 0.03
+  lambda_m: 0.01
+  samples_per_node: 30
+  node_stride: 2          # grasp candidates: every other node (33 of 65)
+  horizon: 10
+  actions_per_plan: 1     # receding horizon: execute this many, observe, plan again
+  goal_tolerance_m: 0.02  # done when the average deviation from the goal is below this
+  max_steps: 100
+  settle_time_s: 1.0      # sim seconds to wait after an action before the next observation
