@@ -7,8 +7,10 @@ workspace_m: 1.0          # side of the square top-down workspace, shared by eve
 use_sim_time: true        # the simulator publishes /clock and runs as fast as it can
 
 sim_node:
-  real_time_factor: 0.0   # 0: as fast as the CPU allows (the stack waits on sim time)
-  publish_rate_hz: 10.0
+  # Simulated seconds per wall second. 0 runs as fast as the CPU allows, but then the simulator
+  # keeps a core busy even while the planner thinks; 4 leaves the CPU to the other nodes.
+  real_time_factor: 4.0
+  publish_rate_hz: 5.0    # images and states per simulated second
   domain: plain           # plain | real (textured table, lighting, noise)
   seed: 0
 

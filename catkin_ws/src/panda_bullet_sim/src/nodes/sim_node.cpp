@@ -111,6 +111,8 @@ class SimNode {
     seed_ = static_cast<unsigned>(param<int>(pnh, "seed", 0));
     rate_hz_ = param<double>(pnh, "publish_rate_hz", 10.0);
     real_time_factor_ = param<double>(pnh, "real_time_factor", 1.0);
+    clock_rate_hz_ = param<double>(pnh, "clock_rate_hz", 100.0);
+    if (!(clock_rate_hz_ > 0.0)) throw std::invalid_argument("~clock_rate_hz must be positive");
     capture_radius_m_ = param<double>(pnh, "grasp_capture_radius_m", 0.02);
     publish_topdown_ = param<bool>(pnh, "publish_topdown", false);
     nh.param("/use_sim_time", use_sim_time_, false);
@@ -161,7 +163,7 @@ class SimNode {
   void run() {
     const double dt = world_->params().time_step_s;
     ros::Time sim_time(1.0);  // with /use_sim_time the clock starts at 1 s
-    double next_publish = 0.0;
+    double next_publish = 0.0, next_clock = 0.0;
     auto wall_start = std::chrono::steady_clock::now();
     double simulated = 0.0;
     while (ros::ok()) {
@@ -192,9 +194,13 @@ class SimNode {
       }
       if (use_sim_time_) {
         sim_time = ros::Time(1.0 + simulated);
-        rosgraph_msgs::Clock clock;
-        clock.clock = sim_time;
-        clock_pub_.publish(clock);
+        // Every subscriber of /clock handles each message: ~clock_rate_hz, not every physics step.
+        if (simulated >= next_clock) {
+          next_clock += 1.0 / clock_rate_hz_;
+          rosgraph_msgs::Clock clock;
+          clock.clock = sim_time;
+          clock_pub_.publish(clock);
+        }
       }
       if (simulated >= next_publish) {
         next_publish += 1.0 / rate_hz_;
@@ -376,7 +382,7 @@ class SimNode {
   double trajectory_start_s_ = 0.0;
   bool trajectory_active_ = false;
   unsigned seed_ = 0;
-  double rate_hz_ = 10.0, real_time_factor_ = 1.0, capture_radius_m_ = 0.02;
+  double rate_hz_ = 10.0, real_time_factor_ = 1.0, clock_rate_hz_ = 100.0, capture_radius_m_ = 0.02;
   bool publish_topdown_ = false, use_sim_time_ = false;
   std::mt19937_64 noise_rng_{7};
   ros::Publisher image_pub_, info_pub_, topdown_pub_, joints_pub_, state_pub_, markers_pub_, clock_pub_;

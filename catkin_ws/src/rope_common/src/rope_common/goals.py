@@ -7,7 +7,7 @@ or from a goal image (perception and refinement), and ``scripts/set_goal``, whic
 
 A state file is JSON with ``points_m``: 65 [x, y] pairs in metres, frame ``table`` (what
 ``estimate_image`` and ``rope_state_for_seed`` write). The goal stays latched while the command
-runs (Ctrl-C, or --duration S seconds, ends it; --duration 0 publishes and exits at once, which a
+runs (Ctrl-C, or --duration S wall-clock seconds, ends it; --duration 0 publishes and exits at once, which a
 latched topic survives only while someone holds it)."""
 
 import argparse
@@ -17,6 +17,7 @@ import pathlib
 import subprocess
 import sys
 import tempfile
+import time
 
 import numpy as np
 import rosgraph
@@ -141,9 +142,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.duration == 0:
         rospy.sleep(0.5)
         return 0
-    deadline = None if args.duration < 0 else rospy.Time.now() + rospy.Duration(args.duration)
-    while not rospy.is_shutdown() and (deadline is None or rospy.Time.now() < deadline):
-        rospy.sleep(0.2)
+    # Wall seconds: on sim time the simulator's clock may run many times faster.
+    deadline = None if args.duration < 0 else time.monotonic() + args.duration
+    while not rospy.is_shutdown() and (deadline is None or time.monotonic() < deadline):
+        time.sleep(0.2)
     return 0
 
 
