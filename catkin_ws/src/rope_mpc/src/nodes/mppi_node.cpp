@@ -221,6 +221,9 @@ class MppiNode {
         goal_ = points;
         steps_ = 0;
         done_ = false;
+        // The first plan starts from an observation made after the goal came (a trial resets
+        // the rope just before: what the estimators said earlier is stale).
+        observe_after_ = ros::Time::now() + ros::Duration(settle_time_s_);
       }
       ROS_INFO("new goal (~max_steps %d, ~goal_tolerance_m %g)", max_steps_.load(), goal_tolerance_m_.load());
       publishStatus(Status::IDLE, "new goal");
