@@ -1,0 +1,143 @@
+#!/usr/bin/env python3
+"""rostest node for closed_loop.test: a recorded 5-step trial on the whole stack toward a nearby
+goal, during which dynamics_server is killed (and respawned), and a malformed goal."""
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import unittest
+
+import numpy as np
+import rosbag
+import rosnode
+import rospy
+import rostest
+
+from rope_common import goals, trials
+from rope_common.conversions import numpy_to_rope_state
+from rope_msgs.msg import PlannerStatus, RopeState
+
+START_SEED = 3
+
+
+def nearby_goal() -> np.ndarray:
+    """The start rope with its first half moved 20 cm sideways, fading out towards the middle."""
+    start = goals.goal_from_seed(START_SEED)
+    weight = np.clip(1.5 - np.arange(65) / 32.0, 0.0, 1.0)[:, None]
+    return start + weight * np.array([0.0, 0.20])
+
+
+class ClosedLoopTest(unittest.TestCase):
+    def setUp(self) -> None:
+        self.lock = threading.Lock()
+        self.statuses: list[PlannerStatus] = []
+        self.sub = rospy.Subscriber("/mppi/status", PlannerStatus, self.on_status, queue_size=100)
+        self.wait_for(lambda: self.sub.get_num_connections() > 0, "mppi_node's status", 120)
+
+    def tearDown(self) -> None:
+        self.sub.unregister()
+
+    def on_status(self, msg: PlannerStatus) -> None:
+        with self.lock:
+            self.statuses.append(msg)
+
+    def seen(self, predicate) -> PlannerStatus | None:
+        with self.lock:
+            return next((s for s in self.statuses if predicate(s)), None)
+
+    def wait_for(self, condition, what: str, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                self.fail(f"timed out after {timeout:.0f} s waiting for {what}")
+            time.sleep(0.1)
+
+    def test_1_malformed_goal_is_rejected_with_the_reason(self) -> None:
+        pub = rospy.Publisher("/rope/goal", RopeState, queue_size=1, latch=True)
+        bad = numpy_to_rope_state(nearby_goal(), rospy.Time.now())
+        bad.points = bad.points[:64]
+        self.wait_for(lambda: pub.get_num_connections() > 0, "mppi_node subscribing /rope/goal", 60)
+        pub.publish(bad)
+        self.wait_for(
+            lambda: self.seen(lambda s: "goal rejected" in s.message), "the rejection", 30
+        )
+        rejection = self.seen(lambda s: "goal rejected" in s.message)
+        self.assertEqual(rejection.state, PlannerStatus.FAILED)
+        self.assertIn("64", rejection.message)
+        pub.unregister()
+        self.assertIn("/mppi_node", rosnode.get_node_names())
+
+    def test_2_trial_closes_the_loop_and_survives_a_dynamics_restart(self) -> None:
+        with tempfile.TemporaryDirectory() as tmp:
+            goal_file = os.path.join(tmp, "goal.json")
+            bag_path = os.path.join(tmp, "trial.bag")
+            with open(goal_file, "w") as f:
+                json.dump({"points_m": nearby_goal().tolist()}, f)
+            command = [sys.executable, "-m", "rope_common.trials", "run"]
+            command += ["--start-seed", str(START_SEED), "--goal-state", goal_file]
+            command += ["--steps", "5", "--bag", bag_path, "--timeout", "420"]
+            trial = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+            try:
+                # Once the first action has been executed, kill the dynamics server mid-trial.
+                self.wait_for(
+                    lambda: self.seen(lambda s: s.step >= 1) is not None, "the first action", 300
+                )
+                killed_at = rospy.Time.now()
+                _, failed = rosnode.kill_nodes(["/dynamics_server"])
+                self.assertEqual(failed, [])
+                self.wait_for(
+                    lambda: self.seen(
+                        lambda s: s.header.stamp >= killed_at
+                        and s.state == PlannerStatus.FAILED
+                        and "dynamics/rollout" in s.message
+                    )
+                    is not None,
+                    "the planner reporting the missing dynamics server",
+                    120,
+                )
+                _, err = trial.communicate(timeout=480)
+            finally:
+                if trial.poll() is None:
+                    trial.kill()
+            self.assertEqual(trial.returncode, 0, err)
+            self.assertIn("/mppi_node", rosnode.get_node_names())
+            # Planning went on after the restart: plans were made after the failure.
+            failure = self.seen(
+                lambda s: s.state == PlannerStatus.FAILED and "dynamics/rollout" in s.message
+            )
+            self.assertIsNotNone(
+                self.seen(
+                    lambda s: s.header.stamp > failure.header.stamp
+                    and s.state == PlannerStatus.EXECUTING
+                ),
+                "no action was executed after the dynamics server came back",
+            )
+            # The bag is readable and holds the trial.
+            with rosbag.Bag(bag_path) as bag:
+                counts = bag.get_type_and_topic_info().topics
+            for topic in [
+                "/camera/image_topdown",
+                "/rope/state",
+                "/rope/state_true",
+                "/rope/goal",
+                "/mppi/plan",
+                "/mppi/status",
+                "/joint_states",
+            ]:
+                self.assertIn(topic, counts, f"{topic} not recorded")
+                self.assertGreater(counts[topic].message_count, 0)
+            curve = trials.analyze_bag(bag_path)
+            self.assertEqual(curve.outcome, "STOPPED")
+            self.assertEqual(curve.steps[0], 0)
+            self.assertEqual(curve.steps[-1], 5)
+            print(f"L(t), true state: {np.round(curve.true_m, 4).tolist()} m", file=sys.stderr)
+            self.assertLess(curve.true_m[-1], curve.true_m[0], "L did not decrease in 5 steps")
+
+
+if __name__ == "__main__":
+    rospy.init_node("check_closed_loop")
+    rostest.rosrun("rope_stack_tests", "closed_loop", ClosedLoopTest)
