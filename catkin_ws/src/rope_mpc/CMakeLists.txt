@@ -32,6 +32,7 @@ set_target_properties(${PROJECT_NAME}_motion PROPERTIES POSITION_INDEPENDENT_COD
 target_link_libraries(${PROJECT_NAME}_motion PRIVATE ruckig::ruckig)
 add_library(${PROJECT_NAME}
   src/action_executor.cpp
+  src/baseline_policies.cpp
   src/candidate_actions.cpp
   src/mppi_planner.cpp
   $<TARGET_OBJECTS:${PROJECT_NAME}_motion>)
@@ -50,7 +51,7 @@ install(TARGETS ${PROJECT_NAME} mppi_node
 install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)
-  foreach(name candidate_actions mppi_planner cartesian_motion action_executor)
+  foreach(name candidate_actions mppi_planner cartesian_motion action_executor baseline_policies)
     catkin_add_gtest(test_${name} test/test_${name}.cpp)
     target_link_libraries(test_${name} ${PROJECT_NAME} gtest_main)
   endforeach()

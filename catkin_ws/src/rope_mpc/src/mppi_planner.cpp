@@ -17,6 +17,8 @@ void require(bool ok, const std::string& field, double value, const std::string&
   }
 }
 
+}  // namespace
+
 void requireFinite(const RopePoints& points, const std::string& name) {
   for (int i = 0; i < kNumRopePoints; ++i) {
     for (int c = 0; c < 2; ++c) {
@@ -29,8 +31,6 @@ void requireFinite(const RopePoints& points, const std::string& name) {
   }
 }
 
-/// The model's costs, one per sequence; a failure or a wrong count is a PlanningError naming
-/// `what` was rolled out.
 std::vector<double> checkedCosts(RolloutModel& model, const RopePoints& state,
                                  const std::vector<int>& nodes,
                                  const std::vector<Displacements>& sequences,
@@ -52,7 +52,6 @@ double meanDistance(const RopePoints& a, const RopePoints& b) {
   return (a - b).rowwise().norm().mean();
 }
 
-}  // namespace
 
 void MppiParams::validate() const {
   candidates.validate();
@@ -118,8 +117,15 @@ Plan MppiPlanner::plan(const RopePoints& state, const RopePoints& goal, RolloutM
   requireFinite(goal, "goal");
   const RopePoints target = orientGoal(state, goal);
   std::vector<int> nodes;
-  for (int i = 0; i < kNumRopePoints; i += params_.node_stride) nodes.push_back(i);
-  if (nodes.back() != kNumRopePoints - 1) nodes.push_back(kNumRopePoints - 1);  // both ends
+  const auto add = [&](int i) {
+    // A node the gripper cannot reach where it lies is no candidate: no samples for it.
+    if (!reachable_ || reachable_(state.row(i).transpose())) nodes.push_back(i);
+  };
+  for (int i = 0; i < kNumRopePoints; i += params_.node_stride) add(i);
+  if ((kNumRopePoints - 1) % params_.node_stride != 0) add(kNumRopePoints - 1);  // both ends
+  if (nodes.empty()) {
+    throw PlanningError("no grasp candidate is reachable: the arm reaches none of the rope's nodes");
+  }
 
   // Stage 1: samples_per_node sequences per node, all in one batch.
   std::vector<int> batch_nodes;

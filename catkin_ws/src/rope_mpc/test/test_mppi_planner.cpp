@@ -129,18 +129,26 @@ TEST(MppiPlanner, UnreachableCandidatesAreDroppedAndNoneReachableIsAnError) {
   FollowerDynamics model;
   const RopePoints state = straightRope(0.0);
   const RopePoints goal = straightRope(0.05);
-  // Only the left half of the table (x < 0) is reachable: nodes on the right are never chosen.
+  // Only the left half of the table (x < 0) is reachable: nodes on the right are no candidates
+  // and get no samples.
   MppiPlanner half(MppiParams{}, [](const Eigen::Vector2d& p) { return p.x() < 0.0; });
   const auto plan = half.plan(state, goal, model);
   EXPECT_LT(state(plan.grasp_node, 0), 0.0);
-  int dropped = 0;
+  ASSERT_EQ(plan.candidates.size(), 16u);  // nodes 0, 2, ..., 30
   for (const auto& c : plan.candidates) {
-    if (!c.reachable) {
-      ++dropped;
-      EXPECT_TRUE(std::isnan(c.cost));
-    }
+    EXPECT_LT(state(c.grasp_node, 0), 0.0);
+    EXPECT_TRUE(c.reachable);
   }
-  EXPECT_GT(dropped, 10);
+  EXPECT_EQ(plan.rollouts, 16 * 30 + 16);
+  // Starts within reach, but every averaged path to the goal (y = 0.05) leaves it.
+  MppiPlanner low(MppiParams{}, [](const Eigen::Vector2d& p) { return p.y() < 0.03; });
+  try {
+    low.plan(state, goal, model);
+    FAIL() << "no exception";
+  } catch (const rope_mpc::PlanningError& error) {
+    EXPECT_NE(std::string(error.what()).find("averaged gripper paths leave"), std::string::npos)
+        << error.what();
+  }
   MppiPlanner none(MppiParams{}, [](const Eigen::Vector2d&) { return false; });
   try {
     none.plan(state, goal, model);

@@ -75,6 +75,16 @@ Displacements weightedAverage(const std::vector<Displacements>& sequences,
 rope_common::RopePoints orientGoal(const rope_common::RopePoints& state,
                                    const rope_common::RopePoints& goal);
 
+/// Throws std::invalid_argument naming `name`, the point and the coordinate of a non-finite value.
+void requireFinite(const rope_common::RopePoints& points, const std::string& name);
+
+/// The model's costs, one per sequence; a failure or a wrong count is a PlanningError naming
+/// `what` was rolled out (shared by every planner that rolls sequences out).
+std::vector<double> checkedCosts(RolloutModel& model, const rope_common::RopePoints& state,
+                                 const std::vector<int>& nodes,
+                                 const std::vector<Displacements>& sequences,
+                                 const rope_common::RopePoints& goal, const std::string& what);
+
 class MppiPlanner {
  public:
   /// Reachability of a gripper position on the table (metres, frame `table`); empty: all.

@@ -17,6 +17,7 @@
 #include "rope_common/rope_geometry.h"
 #include "rope_common/rope_msgs_conversions.h"
 #include "rope_mpc/action_executor.h"
+#include "rope_mpc/baseline_policies.h"
 #include "rope_mpc/mppi_planner.h"
 #include "rope_msgs/ActionPlan.h"
 #include "rope_msgs/FollowTrajectoryAction.h"
@@ -135,8 +136,19 @@ class MppiNode {
     half_workspace_m_ = workspace_m / 2.0;
 
     executor_ = std::make_unique<ActionExecutor>(panda_model::PandaKinematics(baseInTable()), exec);
-    planner_ = std::make_unique<MppiPlanner>(
-        mppi, [this](const Eigen::Vector2d& p) { return executor_->reachable(p); });
+    const MppiPlanner::Reachable reachable = [this](const Eigen::Vector2d& p) {
+      return executor_->reachable(p);
+    };
+    planner_ = std::make_unique<MppiPlanner>(mppi, reachable);
+    // The baselines of the experiment, with the same sample count and horizon as MPPI.
+    int candidates = 0;
+    for (int i = 0; i < rope_common::kNumRopePoints; i += mppi.node_stride) ++candidates;
+    if ((rope_common::kNumRopePoints - 1) % mppi.node_stride != 0) ++candidates;
+    random_shooting_ = std::make_unique<RandomShootingPlanner>(
+        candidates * mppi.samples_per_node, mppi.candidates, mppi.seed, reachable);
+    reachable_ = reachable;
+    max_action_m_ = mppi.candidates.max_action_m;
+    policy_ = checkedPolicy(param<std::string>(pnh, "policy", "mppi"));
 
     plan_pub_ = nh.advertise<rope_msgs::ActionPlan>("mppi/plan", 5);
     status_pub_ = nh.advertise<Status>("mppi/status", 20, true);
@@ -212,20 +224,30 @@ class MppiNode {
       ros::NodeHandle pnh("~");
       int max_steps = max_steps_;
       double tolerance = goal_tolerance_m_;
+      std::string policy;
       pnh.getParam("max_steps", max_steps);
       pnh.getParam("goal_tolerance_m", tolerance);
+      if (pnh.getParam("policy", policy)) {
+        try {
+          checkedPolicy(policy);
+        } catch (const std::invalid_argument& error) {
+          throw rope_common::MessageError(std::string("goal not taken: ") + error.what());
+        }
+      }
       max_steps_ = max_steps;
       goal_tolerance_m_ = tolerance;
       {
         std::lock_guard<std::mutex> lock(mutex_);
         goal_ = points;
+        if (!policy.empty()) policy_ = policy;
         steps_ = 0;
         done_ = false;
         // The first plan starts from an observation made after the goal came (a trial resets
         // the rope just before: what the estimators said earlier is stale).
         observe_after_ = ros::Time::now() + ros::Duration(settle_time_s_);
       }
-      ROS_INFO("new goal (~max_steps %d, ~goal_tolerance_m %g)", max_steps_.load(), goal_tolerance_m_.load());
+      ROS_INFO("new goal (~policy %s, ~max_steps %d, ~goal_tolerance_m %g)",
+               policy.empty() ? "unchanged" : policy.c_str(), max_steps_.load(), goal_tolerance_m_.load());
       publishStatus(Status::IDLE, "new goal");
     } catch (const rope_common::MessageError& error) {
       ROS_ERROR("goal rejected: %s", error.what());
@@ -268,7 +290,14 @@ class MppiNode {
     Plan plan;
     std::vector<RopePoints, Eigen::aligned_allocator<RopePoints>> predicted;
     try {
-      plan = planner_->plan(state, goal, model_);
+      std::string policy;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        policy = policy_;
+      }
+      if (policy == "mppi") plan = planner_->plan(state, goal, model_);
+      else if (policy == "random_shooting") plan = random_shooting_->plan(state, goal, model_);
+      else plan = greedyPlan(state, goal, max_action_m_, reachable_);
       predicted = model_.states(state, plan.grasp_node, plan.actions);
     } catch (const std::exception& error) {
       planning_time_s_ = (ros::WallTime::now() - started).toSec();
@@ -401,6 +430,14 @@ class MppiNode {
     status_pub_.publish(status);
   }
 
+  /// The policy name if it is one mppi_node knows; throws std::invalid_argument otherwise.
+  static std::string checkedPolicy(const std::string& policy) {
+    if (policy != "mppi" && policy != "random_shooting" && policy != "greedy") {
+      throw std::invalid_argument("~policy is '" + policy + "', expected mppi, random_shooting or greedy");
+    }
+    return policy;
+  }
+
   ros::NodeHandle nh_;
   tf2_ros::Buffer tf_buffer_;
   tf2_ros::TransformListener tf_listener_;
@@ -408,13 +445,17 @@ class MppiNode {
   ServiceRolloutModel model_;
   std::unique_ptr<ActionExecutor> executor_;
   std::unique_ptr<MppiPlanner> planner_;
+  std::unique_ptr<RandomShootingPlanner> random_shooting_;
+  MppiPlanner::Reachable reachable_;
+  double max_action_m_ = 0.03;
+  std::string policy_ = "mppi";  // guarded by mutex_: the goal callback sets it with the goal
   int actions_per_plan_ = 1;
   std::atomic<int> max_steps_{100};
   std::atomic<double> goal_tolerance_m_{0.02};
   double settle_time_s_ = 1.0, retry_wait_s_ = 1.0, half_workspace_m_ = 0.5;
   bool execute_ = true;
 
-  std::mutex mutex_;  // guards what the callbacks write: state_, goal_, joints_, observe_after_
+  std::mutex mutex_;  // guards what the callbacks write: state_, goal_, joints_, observe_after_, policy_
   std::optional<RopePoints> state_, goal_;
   ros::Time state_stamp_, observe_after_;
   std::optional<panda_model::JointVector> joints_;
