@@ -237,6 +237,11 @@ ExecutionPlan ActionExecutor::planWithYaw(const Eigen::Vector2d& grasp_point_m,
                      at(target, grasp_z)}, carry);
   add_gripper(ExecutionStep::Kind::kRelease, "release");
   add_move("retreat", {at(target, grasp_z), at(target, up_z)}, slow);
+  if (params_.return_to_rest) {
+    const panda_model::JointVector ready = panda_model::PandaLimits::ready();
+    const Waypoint rest{kinematics_.tcpPoseInTable(ready).translation(), tcpYaw(ready)};
+    add_move("clear", {at(target, up_z), Waypoint{rest.position_m, yaw}}, params_.limits);
+  }
   result.final_q = q;
   return result;
 }

@@ -32,7 +32,7 @@ TEST(ActionExecutor, StepsReachTheActionsWaypoints) {
   std::vector<std::string> names;
   for (const auto& step : plan.steps) names.push_back(step.name);
   EXPECT_EQ(names, (std::vector<std::string>{"approach", "descend", "grasp", "carry", "release",
-                                             "retreat"}));
+                                             "retreat", "clear"}));
   const ExecutorParams& p = executor.params();
   // FK of each move's last joint angles is the waypoint it was meant to reach (IK tolerance).
   const auto end_of = [&](const std::string& name) {
@@ -45,7 +45,10 @@ TEST(ActionExecutor, StepsReachTheActionsWaypoints) {
   EXPECT_LT((end_of("descend") - Eigen::Vector3d(0.1, 0.15, p.grasp_height_m)).norm(), 1e-3);
   EXPECT_LT((end_of("carry") - Eigen::Vector3d(0.12, 0.14, p.grasp_height_m)).norm(), 1e-3);
   EXPECT_LT((end_of("retreat") - Eigen::Vector3d(0.12, 0.14, p.approach_height_m)).norm(), 1e-3);
-  EXPECT_LT((tcpAt(executor, plan.final_q) - end_of("retreat")).norm(), 1e-9);
+  // Then clear of the camera's view: back where the TCP is in the ready pose.
+  const Eigen::Vector3d rest = tcpAt(executor, PandaLimits::ready());
+  EXPECT_LT((end_of("clear") - rest).norm(), 1e-3);
+  EXPECT_LT((tcpAt(executor, plan.final_q) - end_of("clear")).norm(), 1e-9);
   // The carry lifts by lift_height_m and no higher.
   double highest = 0.0;
   for (const auto& step : plan.steps)

@@ -2,7 +2,8 @@
 rosbag; ``scripts/analyze_trials`` reads such bags and writes L(t) as CSV and a plot.
 
     scripts/run_trial --start-seed S (--goal-seed G | --goal-state FILE) --steps N --bag FILE
-                      [--image-period S] [--timeout S] [--quiet]
+                      [--policy mppi|random_shooting|greedy] [--image-period S] [--timeout S]
+                      [--quiet]
     scripts/analyze_trials BAG... [--csv FILE] [--plot FILE] [--json]
 
 A trial resets the simulator to the rope of seed S, latches the goal on ``/rope/goal`` with
@@ -283,6 +284,11 @@ def run_main(argv: list[str] | None = None) -> int:
     parser.add_argument("--bag", required=True)
     parser.add_argument("--image-period", type=float, default=1.0, help="ROS seconds per image")
     parser.add_argument("--timeout", type=float, default=1800.0, help="wall seconds")
+    parser.add_argument(
+        "--policy",
+        choices=["mppi", "random_shooting", "greedy"],
+        help="set /mppi_node/policy for this trial (default: leave it)",
+    )
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     if args.steps < 0:
@@ -363,6 +369,8 @@ def run_main(argv: list[str] | None = None) -> int:
     wall_start = time.monotonic()
     try:
         rospy.set_param("/mppi_node/max_steps", args.steps)
+        if args.policy:
+            rospy.set_param("/mppi_node/policy", args.policy)
         # Let the estimators see the reset rope before the planner takes its first observation.
         rospy.sleep(1.0)
         started["stamp"] = rospy.Time.now()

@@ -28,6 +28,9 @@ struct ExecutorParams {
   /// Limits scale while carrying the rope: 0.15 of 1.7 m/s peaks at 0.25 m/s, the speed the
   /// dynamics datasets were recorded at (panda_bullet_sim's max_speed_mps).
   double carry_speed_fraction = 0.15;
+  /// After the retreat, move the TCP back to where it is in Franka's "ready" pose (high above the
+  /// near edge of the workspace), so that the next image shows the rope and not the arm.
+  bool return_to_rest = true;
   /// A move whose joint velocities would exceed Franka's limits is slowed by the overshoot and
   /// planned again, at most this many times, before the action is refused.
   int max_retimes = 3;
@@ -69,7 +72,8 @@ class ActionExecutor {
 
   /// Every step of one action from joint angles `q_start`: approach (above the grasp point, the
   /// gripper turned to `yaw_rad`), descend, grasp, carry (lift by lift_height_m, across by
-  /// `displacement_m`, down), release, retreat (up to approach height).
+  /// `displacement_m`, down), release, retreat (up to approach height) and, with return_to_rest,
+  /// clear (to the ready pose's TCP position, out of the camera's way).
   /// @param grasp_point_m  the rope point to grasp, metres, frame `table`
   /// @param displacement_m where to move it, metres, frame `table`
   /// @param yaw_rad        gripper yaw about the table's z axis (fingers close across the rope

@@ -1,0 +1,137 @@
+"""The manipulation experiment (paper Sec. IV-D): N random start/goal pairs of b-spline ropes of
+the rope's length, each method on the same pairs and the same step budget, one recorded trial
+each; then L(t) per method as CSV, plot and a table.
+
+    scripts/experiment_manipulation [--pairs N] [--steps T] [--methods mppi,random_shooting,greedy]
+                                    [--first-seed S] [--out DIR] [--oracle-state]
+    python -m rope_common.experiment report --out DIR      (tables and plots from what is there)
+
+Pair i starts from the rope of seed S + i and has the goal of seed S + 10000 + i (the settled
+rope sim_node lays for that seed). A trial whose bag is in DIR/bags with its ``.done`` marker is
+skipped, so an interrupted experiment resumes where it stopped. ``report`` writes
+DIR/results.json, DIR/results.md, DIR/l_of_t.csv and DIR/l_of_t.png."""
+
+import argparse
+import json
+import math
+import pathlib
+import subprocess
+import sys
+import time
+
+from rope_common import trials
+
+METHODS = ("mppi", "random_shooting", "greedy")
+LABELS = {
+    "mppi": "MPPI (ours)",
+    "random_shooting": "random shooting",
+    "greedy": "greedy",
+}
+
+
+def bag_path(out: pathlib.Path, method: str, pair: int) -> pathlib.Path:
+    return out / "bags" / f"{method}_pair{pair:03d}.bag"
+
+
+def run_all(args: argparse.Namespace) -> int:
+    out = pathlib.Path(args.out)
+    (out / "bags").mkdir(parents=True, exist_ok=True)
+    methods = [m for m in args.methods.split(",") if m]
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        print(f"experiment: --methods has {unknown}, expected some of {METHODS}", file=sys.stderr)
+        return 2
+    todo = [
+        (pair, method)
+        for pair in range(args.pairs)
+        for method in methods
+        if not bag_path(out, method, pair).with_suffix(".done").exists()
+    ]
+    done = args.pairs * len(methods) - len(todo)
+    print(f"experiment: {done} trials recorded already, {len(todo)} to run", file=sys.stderr)
+    started = time.monotonic()
+    for n, (pair, method) in enumerate(todo):
+        bag = bag_path(out, method, pair)
+        start_seed, goal_seed = args.first_seed + pair, args.first_seed + 10000 + pair
+        elapsed = time.monotonic() - started
+        eta = "" if n == 0 else f", about {elapsed / n * (len(todo) - n) / 60:.0f} min left"
+        print(
+            f"experiment: trial {done + n + 1}/{args.pairs * len(methods)}: pair {pair} "
+            f"({method}){eta}",
+            file=sys.stderr,
+            flush=True,
+        )
+        command = [sys.executable, "-m", "rope_common.trials", "run"]
+        command += ["--start-seed", str(start_seed), "--goal-seed", str(goal_seed)]
+        command += ["--steps", str(args.steps), "--bag", str(bag), "--policy", method, "--quiet"]
+        command += ["--timeout", str(args.trial_timeout)]
+        run = subprocess.run(command)
+        if run.returncode == 0:
+            bag.with_suffix(".done").write_text(
+                json.dumps({"start_seed": start_seed, "goal_seed": goal_seed}) + "\n"
+            )
+        else:
+            print(
+                f"experiment: pair {pair} ({method}) did not finish; it runs again next time",
+                file=sys.stderr,
+            )
+        report(out)
+    return 0
+
+
+def report(out: pathlib.Path) -> dict:
+    groups: dict[str, list[trials.TrialCurve]] = {}
+    for method in METHODS:
+        curves = []
+        for done in sorted((out / "bags").glob(f"{method}_pair*.done")):
+            try:
+                curves.append(trials.analyze_bag(str(done.with_suffix(".bag"))))
+            except trials.TrialError as error:
+                print(f"experiment: skipped {done.with_suffix('.bag')}: {error}", file=sys.stderr)
+        if curves:
+            groups[method] = curves
+    if not groups:
+        return {}
+    results = {m: trials.summary(c) for m, c in groups.items()}
+    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
+    trials.write_csv([c for cs in groups.values() for c in cs], str(out / "l_of_t.csv"))
+    steps = max(c.steps[-1] for cs in groups.values() for c in cs)
+    trials.plot_curves({LABELS[m]: c for m, c in groups.items()}, str(out / "l_of_t.png"), steps)
+    lines = [
+        "| method | trials | mean L(0) [cm] | mean L(60) [cm] | L(60) / L(0) | L(60) < 2 cm "
+        "| mean final L [cm] | planning step [s] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for m, r in results.items():
+        ratio = r["mean_L60_m"] / r["mean_L0_m"] if r["mean_L0_m"] > 0 else math.nan
+        lines.append(
+            f"| {LABELS[m]} | {r['trials']} | {r['mean_L0_m'] * 100:.2f} | "
+            f"{r['mean_L60_m'] * 100:.2f} | {ratio:.2f} | {r['share_L60_below_2cm'] * 100:.0f} % | "
+            f"{r['mean_L_final_m'] * 100:.2f} | {r['mean_planning_time_s']:.2f} |"
+        )
+    (out / "results.md").write_text("\n".join(lines) + "\n")
+    return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="experiment_manipulation", description=__doc__)
+    parser.add_argument("command", nargs="?", default="run", choices=["run", "report"])
+    parser.add_argument("--pairs", type=int, default=20)
+    parser.add_argument("--steps", type=int, default=100)
+    parser.add_argument("--methods", default=",".join(METHODS))
+    parser.add_argument("--first-seed", type=int, default=100)
+    parser.add_argument("--trial-timeout", type=float, default=3600.0, help="wall seconds")
+    parser.add_argument("--out", default="runs/experiment_manipulation")
+    args = parser.parse_args(argv)
+    if args.pairs < 1 or args.steps < 1:
+        print("experiment: --pairs and --steps must be >= 1", file=sys.stderr)
+        return 2
+    if args.command == "report":
+        results = report(pathlib.Path(args.out))
+        print(json.dumps(results))
+        return 0 if results else 1
+    return run_all(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
