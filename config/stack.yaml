@@ -10,7 +10,7 @@ sim_node:
   # Simulated seconds per wall second. 0 runs as fast as the CPU allows, but then the simulator
   # keeps a core busy even while the planner thinks; 4 leaves the CPU to the other nodes.
   real_time_factor: 4.0
-  publish_rate_hz: 5.0    # images and states per simulated second
+  publish_rate_hz: 2.0    # images and states per simulated second (8 per wall second at 4x)
   domain: plain           # plain | real (textured table, lighting, noise)
   seed: 0
 
@@ -27,7 +27,7 @@ refiner_node:
 
 dynamics_server:
   device: auto
-  threads: 1
+  threads: 0              # torch's default (every core): the planner waits for each rollout
 
 mppi_node:
   a_max_m: 0.03

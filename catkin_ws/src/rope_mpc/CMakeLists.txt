@@ -20,7 +20,7 @@ message(STATUS "rope_mpc: Ruckig ${ruckig_VERSION} from ${ruckig_DIR}")
 
 catkin_package(
   INCLUDE_DIRS include
-  LIBRARIES ${PROJECT_NAME}
+  LIBRARIES ${PROJECT_NAME} ${PROJECT_NAME}_ros
   CATKIN_DEPENDS ${CATKIN_COMPONENTS})
 
 include_directories(include)
@@ -40,11 +40,16 @@ add_library(${PROJECT_NAME}
 target_link_libraries(${PROJECT_NAME} $<LINK_ONLY:ruckig::ruckig> ${catkin_LIBRARIES})
 add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
 
+# The ROS side: the /dynamics/rollout model, the node, the planning benchmark.
+add_library(${PROJECT_NAME}_ros src/service_rollout_model.cpp)
+target_link_libraries(${PROJECT_NAME}_ros ${PROJECT_NAME} ${catkin_LIBRARIES})
+add_dependencies(${PROJECT_NAME}_ros ${catkin_EXPORTED_TARGETS})
 add_executable(mppi_node src/nodes/mppi_node.cpp)
-target_link_libraries(mppi_node ${PROJECT_NAME} ${catkin_LIBRARIES})
-add_dependencies(mppi_node ${catkin_EXPORTED_TARGETS})
+target_link_libraries(mppi_node ${PROJECT_NAME}_ros)
+add_executable(bench_planning src/tools/bench_planning.cpp)
+target_link_libraries(bench_planning ${PROJECT_NAME}_ros)
 
-install(TARGETS ${PROJECT_NAME} mppi_node
+install(TARGETS ${PROJECT_NAME} ${PROJECT_NAME}_ros mppi_node bench_planning
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})

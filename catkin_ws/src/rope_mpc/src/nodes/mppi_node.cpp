@@ -19,6 +19,7 @@
 #include "rope_mpc/action_executor.h"
 #include "rope_mpc/baseline_policies.h"
 #include "rope_mpc/mppi_planner.h"
+#include "rope_mpc/service_rollout_model.h"
 #include "rope_msgs/ActionPlan.h"
 #include "rope_msgs/FollowTrajectoryAction.h"
 #include "rope_msgs/Grasp.h"
@@ -46,54 +47,6 @@ T param(ros::NodeHandle& pnh, const std::string& name, const T& fallback) {
   ROS_INFO_STREAM("~" << name << " = " << fallback << " (default)");
   return fallback;
 }
-
-/// The learned dynamics behind /dynamics/rollout: one request per call, no persistent
-/// connection, so a restarted server is found again on the next call.
-class ServiceRolloutModel : public RolloutModel {
- public:
-  ServiceRolloutModel(ros::NodeHandle& nh, std::string service) : nh_(nh), service_(std::move(service)) {}
-
-  std::vector<double> costs(const RopePoints& start, const std::vector<int>& grasp_nodes,
-                            const std::vector<Displacements>& sequences,
-                            const RopePoints& goal) override {
-    const rope_common::RolloutResult result = call(start, grasp_nodes, sequences, goal, false);
-    return {result.costs.data(), result.costs.data() + result.costs.size()};
-  }
-
-  /// The predicted states after each action of one sequence (for the plan and tracking).
-  std::vector<RopePoints, Eigen::aligned_allocator<RopePoints>> states(
-      const RopePoints& start, int grasp_node, const Displacements& actions) {
-    return call(start, {grasp_node}, {actions}, std::nullopt, true).states;
-  }
-
- private:
-  rope_common::RolloutResult call(const RopePoints& start, const std::vector<int>& grasp_nodes,
-                                  const std::vector<Displacements>& sequences,
-                                  const std::optional<RopePoints>& goal, bool with_states) {
-    const int k = static_cast<int>(sequences.size());
-    const int t = k > 0 ? static_cast<int>(sequences.front().rows()) : 0;
-    rope_common::RolloutBatch batch;
-    batch.start = start;
-    batch.grasp_nodes.resize(k, t);
-    batch.displacements_m.resize(static_cast<Eigen::Index>(k) * t, 2);
-    for (int s = 0; s < k; ++s) {
-      batch.grasp_nodes.row(s).setConstant(grasp_nodes[s]);
-      batch.displacements_m.middleRows(static_cast<Eigen::Index>(s) * t, t) = sequences[s];
-    }
-    batch.goal = goal;
-    batch.return_states = with_states;
-    rope_msgs::Rollout srv;
-    srv.request = rope_common::rolloutRequestToMsg(batch);
-    ros::ServiceClient client = nh_.serviceClient<rope_msgs::Rollout>(service_);
-    if (!client.call(srv)) {
-      throw std::runtime_error("the service " + client.getService() + " did not answer");
-    }
-    return rope_common::rolloutResponseFromMsg(srv.response, k, t, goal.has_value(), with_states);
-  }
-
-  ros::NodeHandle nh_;
-  std::string service_;
-};
 
 class MppiNode {
  public:
@@ -288,7 +241,7 @@ class MppiNode {
     publishStatus(Status::PLANNING, "");
     const ros::WallTime started = ros::WallTime::now();
     Plan plan;
-    std::vector<RopePoints, Eigen::aligned_allocator<RopePoints>> predicted;
+    ServiceRolloutModel::States predicted;
     try {
       std::string policy;
       {
@@ -402,7 +355,7 @@ class MppiNode {
     ros::WallDuration(retry_wait_s_).sleep();
   }
 
-  void publishPlan(const Plan& plan, const std::vector<RopePoints, Eigen::aligned_allocator<RopePoints>>& predicted,
+  void publishPlan(const Plan& plan, const ServiceRolloutModel::States& predicted,
                    const ros::Time& stamp) {
     rope_msgs::ActionPlan msg;
     msg.header.stamp = stamp;

@@ -1,0 +1,36 @@
+// The learned dynamics as the planners see them on ROS: a RolloutModel over the
+// /dynamics/rollout service (rope_msgs/Rollout), one request per call.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/StdVector>
+#include <ros/node_handle.h>
+
+#include "rope_mpc/mppi_planner.h"
+
+namespace rope_mpc {
+
+/// One request per call and no persistent connection, so that a restarted server is found again
+/// on the next call. Throws std::runtime_error (the service did not answer) or
+/// rope_common::MessageError (it refused, with its message, or answered the wrong lengths).
+class ServiceRolloutModel : public RolloutModel {
+ public:
+  using States = std::vector<rope_common::RopePoints, Eigen::aligned_allocator<rope_common::RopePoints>>;
+
+  ServiceRolloutModel(ros::NodeHandle& nh, std::string service);
+
+  std::vector<double> costs(const rope_common::RopePoints& start, const std::vector<int>& grasp_nodes,
+                            const std::vector<Displacements>& sequences,
+                            const rope_common::RopePoints& goal) override;
+
+  /// The predicted state after each action of one sequence (for the plan and tracking).
+  States states(const rope_common::RopePoints& start, int grasp_node, const Displacements& actions);
+
+ private:
+  ros::NodeHandle nh_;
+  std::string service_;
+};
+
+}  // namespace rope_mpc

@@ -1,0 +1,56 @@
+#include "rope_mpc/service_rollout_model.h"
+
+#include <optional>
+#include <stdexcept>
+
+#include "rope_common/rope_msgs_conversions.h"
+#include "rope_msgs/Rollout.h"
+
+namespace rope_mpc {
+namespace {
+
+rope_common::RolloutResult call(ros::NodeHandle& nh, const std::string& service,
+                                const rope_common::RopePoints& start,
+                                const std::vector<int>& grasp_nodes,
+                                const std::vector<Displacements>& sequences,
+                                const std::optional<rope_common::RopePoints>& goal, bool with_states) {
+  const int k = static_cast<int>(sequences.size());
+  const int t = k > 0 ? static_cast<int>(sequences.front().rows()) : 0;
+  rope_common::RolloutBatch batch;
+  batch.start = start;
+  batch.grasp_nodes.resize(k, t);
+  batch.displacements_m.resize(static_cast<Eigen::Index>(k) * t, 2);
+  for (int s = 0; s < k; ++s) {
+    batch.grasp_nodes.row(s).setConstant(grasp_nodes[s]);
+    batch.displacements_m.middleRows(static_cast<Eigen::Index>(s) * t, t) = sequences[s];
+  }
+  batch.goal = goal;
+  batch.return_states = with_states;
+  rope_msgs::Rollout srv;
+  srv.request = rope_common::rolloutRequestToMsg(batch);
+  ros::ServiceClient client = nh.serviceClient<rope_msgs::Rollout>(service);
+  if (!client.call(srv)) {
+    throw std::runtime_error("the service " + client.getService() + " did not answer");
+  }
+  return rope_common::rolloutResponseFromMsg(srv.response, k, t, goal.has_value(), with_states);
+}
+
+}  // namespace
+
+ServiceRolloutModel::ServiceRolloutModel(ros::NodeHandle& nh, std::string service)
+    : nh_(nh), service_(std::move(service)) {}
+
+std::vector<double> ServiceRolloutModel::costs(const rope_common::RopePoints& start,
+                                               const std::vector<int>& grasp_nodes,
+                                               const std::vector<Displacements>& sequences,
+                                               const rope_common::RopePoints& goal) {
+  const rope_common::RolloutResult result = call(nh_, service_, start, grasp_nodes, sequences, goal, false);
+  return {result.costs.data(), result.costs.data() + result.costs.size()};
+}
+
+ServiceRolloutModel::States ServiceRolloutModel::states(const rope_common::RopePoints& start,
+                                                        int grasp_node, const Displacements& actions) {
+  return call(nh_, service_, start, {grasp_node}, {actions}, std::nullopt, true).states;
+}
+
+}  // namespace rope_mpc
