@@ -145,8 +145,12 @@ ExecutionStep ActionExecutor::move(const std::string& name, const std::vector<Wa
       points[s].velocities.assign(v.data(), v.data() + kPandaJoints);
     }
     if (worst_ratio > 1.0) {
-      // Slow the whole motion by the overshoot (with a margin) and plan it again.
-      current = current.scaled(std::min(1.0, 0.95 / worst_ratio));
+      // Slow the whole motion and plan it again. Scaling every limit by f scales the peak speed
+      // of a velocity-limited motion by f, but that of a short, jerk-limited one only by about
+      // f^(1/3): first by the overshoot (with a margin), then, if that was not enough, by its
+      // square.
+      const double f = 0.95 / worst_ratio;
+      current = current.scaled(std::min(1.0, attempt == 0 ? f : f * f));
       continue;
     }
     step.trajectory = panda_model::JointTrajectory(std::move(points));

@@ -138,7 +138,7 @@ TEST(ActionExecutor, TooFastLimitsAreSlowedToTheJointVelocityLimits) {
     peak_ratio = std::max(peak_ratio, Eigen::Map<const JointVector>(point.velocities.data())
                                           .cwiseAbs().cwiseQuotient(vmax).maxCoeff());
   EXPECT_LE(peak_ratio, 1.0);
-  EXPECT_GT(peak_ratio, 0.5) << "slowed by the overshoot, not to a crawl";
+  EXPECT_GT(peak_ratio, 0.3) << "slowed by about the overshoot, not to a crawl";
 
   params.max_retimes = 0;
   const ActionExecutor strict(cellKinematics(), params);

@@ -31,9 +31,9 @@ struct ExecutorParams {
   /// After the retreat, move the TCP back to where it is in Franka's "ready" pose (high above the
   /// near edge of the workspace), so that the next image shows the rope and not the arm.
   bool return_to_rest = true;
-  /// A move whose joint velocities would exceed Franka's limits is slowed by the overshoot and
-  /// planned again, at most this many times, before the action is refused.
-  int max_retimes = 3;
+  /// A move whose joint velocities would exceed Franka's limits is slowed (by the overshoot, then
+  /// by its square) and planned again, at most this many times, before the action is refused.
+  int max_retimes = 4;
 
   /// Throws std::invalid_argument naming the field for a value out of range.
   void validate() const;

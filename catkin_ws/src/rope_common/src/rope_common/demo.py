@@ -1,0 +1,159 @@
+"""The demo's trial, on a running stack (``scripts/demo`` starts the stack and calls this).
+
+    python -m rope_common.demo --out DIR [--start-seed S] [--steps N] [--bend-m D]
+
+1. The goal is shown as an image, as in the paper: the simulator lays the goal rope (the start
+   rope of seed S with its first half bent sideways by D metres, fading out towards the middle),
+   its top-down image is saved as DIR/goal.png, and perception with refinement turns that image
+   back into the goal state (DIR/goal.json).
+2. One recorded closed-loop trial from the rope of seed S toward that goal (run_trial, printing
+   L(t) as it goes) into DIR/trial.bag.
+3. DIR/l_of_t.csv and DIR/l_of_t.png (analyze_trials), and DIR/contact_sheet.png: the start, the
+   goal image and the achieved rope, each with the estimated rope drawn over it."""
+
+import argparse
+import json
+import pathlib
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import rospy
+from cv_bridge import CvBridge
+from sensor_msgs.msg import Image
+
+from rope_common import goals, trials
+from rope_common.conversions import numpy_to_rope_state
+from rope_common.topdown_camera import TopDownCamera
+from rope_msgs.srv import ResetRope
+
+
+def bent(points: np.ndarray, bend_m: float) -> np.ndarray:
+    weight = np.clip(1.5 - np.arange(len(points)) / 32.0, 0.0, 1.0)[:, None]
+    return points + weight * np.array([0.0, bend_m])
+
+
+def next_image(after: rospy.Time, timeout_s: float = 60.0) -> np.ndarray:
+    """The first top-down image stamped after ``after`` (RGB)."""
+    deadline = rospy.Time.now() + rospy.Duration(timeout_s)
+    while not rospy.is_shutdown():
+        msg = rospy.wait_for_message("/camera/image_topdown", Image, timeout=timeout_s)
+        if msg.header.stamp > after:
+            return CvBridge().imgmsg_to_cv2(msg, "rgb8")
+        if rospy.Time.now() > deadline:
+            break
+    raise RuntimeError("no new /camera/image_topdown")
+
+
+def draw(
+    image_rgb: np.ndarray,
+    points_m: np.ndarray | None,
+    camera: TopDownCamera,
+    label: str,
+    color=(0, 90, 255),
+) -> np.ndarray:
+    out = cv2.cvtColor(image_rgb, cv2.COLOR_RGB2BGR).copy()
+    if points_m is not None:
+        px = np.round(camera.table_to_pixel(points_m)).astype(np.int32)
+        cv2.polylines(out, [px.reshape(-1, 1, 2)], False, color, 1, cv2.LINE_AA)
+        for p in px[::8]:
+            cv2.circle(out, tuple(int(v) for v in p), 2, color, -1, cv2.LINE_AA)
+    out = cv2.resize(out, (448, 448), interpolation=cv2.INTER_NEAREST)
+    cv2.putText(out, label, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 2, cv2.LINE_AA)
+    return out
+
+
+def contact_sheet(
+    bag_path: str,
+    goal_image: np.ndarray,
+    goal_points: np.ndarray,
+    camera: TopDownCamera,
+    out_path: str,
+) -> None:
+    import rosbag  # noqa: PLC0415
+
+    bridge = CvBridge()
+    images, estimates = [], []
+    with rosbag.Bag(bag_path) as bag:
+        for topic, msg, _ in bag.read_messages(topics=["/camera/image_topdown", "/rope/state"]):
+            if topic == "/camera/image_topdown":
+                images.append((msg.header.stamp.to_sec(), bridge.imgmsg_to_cv2(msg, "rgb8")))
+            else:
+                estimates.append((msg.header.stamp.to_sec(), trials._points(msg)))
+    if not images:
+        raise RuntimeError(f"{bag_path} has no top-down images")
+
+    def estimate_at(t: float):
+        return trials._nearest(estimates, t)
+
+    first, last = images[0], images[-1]
+    tiles = [
+        draw(first[1], estimate_at(first[0]), camera, "start (estimate drawn)"),
+        draw(goal_image, goal_points, camera, "goal image (its estimate)", (0, 160, 0)),
+        draw(last[1], estimate_at(last[0]), camera, "achieved (estimate drawn)"),
+    ]
+    cv2.imwrite(out_path, np.concatenate(tiles, axis=1))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="demo", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--start-seed", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--bend-m", type=float, default=0.20)
+    args = parser.parse_args(argv)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rospy.init_node("demo", anonymous=True)
+    camera = TopDownCamera(float(rospy.get_param("/workspace_m", 1.0)))
+    reset = rospy.ServiceProxy("/sim/reset", ResetRope)
+    rospy.wait_for_service("/sim/reset", timeout=60)
+
+    print("demo: laying the goal rope and taking its picture", file=sys.stderr)
+    goal_true = bent(goals.goal_from_seed(args.start_seed), args.bend_m)
+    answer = reset(state=numpy_to_rope_state(goal_true, rospy.Time.now()))
+    if not answer.success:
+        print(f"demo: /sim/reset refused the goal rope: {answer.message}", file=sys.stderr)
+        return 1
+    goal_image = next_image(rospy.Time.now() + rospy.Duration(0.5))
+    cv2.imwrite(str(out / "goal.png"), cv2.cvtColor(goal_image, cv2.COLOR_RGB2BGR))
+    goal_points = goals.goal_from_image(
+        str(out / "goal.png"), goals.default_checkpoint(), True, camera.workspace_m
+    )
+    (out / "goal.json").write_text(json.dumps({"points_m": goal_points.tolist()}) + "\n")
+    error_cm = trials.deviation(goal_points, goal_true) * 100
+    print(
+        f"demo: goal estimated from its image, {error_cm:.1f} cm from the rope laid",
+        file=sys.stderr,
+    )
+
+    command = [
+        sys.executable,
+        "-m",
+        "rope_common.trials",
+        "run",
+        "--start-seed",
+        str(args.start_seed),
+    ]
+    command += ["--goal-state", str(out / "goal.json"), "--steps", str(args.steps)]
+    command += ["--bag", str(out / "trial.bag")]
+    trial = subprocess.run(command)
+    if not (out / "trial.bag").exists():
+        print("demo: the trial recorded no bag", file=sys.stderr)
+        return 1
+    analyze = [sys.executable, "-m", "rope_common.trials", "analyze", str(out / "trial.bag")]
+    analyze += ["--csv", str(out / "l_of_t.csv"), "--plot", str(out / "l_of_t.png")]
+    if subprocess.run(analyze).returncode != 0:
+        return 1
+    contact_sheet(
+        str(out / "trial.bag"), goal_image, goal_points, camera, str(out / "contact_sheet.png")
+    )
+    print(
+        f"demo: wrote {out}/trial.bag, l_of_t.png, l_of_t.csv, contact_sheet.png", file=sys.stderr
+    )
+    return trial.returncode
+
+
+if __name__ == "__main__":
+    sys.exit(main())
