@@ -1,0 +1,129 @@
+"""rope_common.trials and rope_common.goals without a running stack: L(t) from a real rosbag
+written here with known deviations, the summary and plot, and the goal sources' clear errors."""
+
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+import rosbag
+import rospy
+
+from rope_common import goals, trials
+from rope_common.conversions import numpy_to_rope_state
+from rope_msgs.msg import ActionPlan, PlannerStatus
+
+
+def rope() -> np.ndarray:
+    s = np.linspace(0.0, 1.0, 65)
+    return np.stack([s - 0.5, 0.1 * np.sin(2 * math.pi * s)], axis=1)
+
+
+def status(state: int, step: int, planning_s: float, stamp: float) -> PlannerStatus:
+    msg = PlannerStatus(state=state, step=step, planning_time_s=planning_s)
+    msg.header.stamp = rospy.Time.from_sec(stamp)
+    return msg
+
+
+def write_trial(path: str, offsets_m: list[float], outcome: int = PlannerStatus.STOPPED) -> None:
+    """A trial of len(offsets_m) - 1 actions: before action t the true rope is the goal moved by
+    offsets_m[t] sideways (and reversed, which the deviation must not mind)."""
+    goal = rope()
+    t = lambda s: rospy.Time.from_sec(s)  # noqa: E731
+    with rosbag.Bag(path, "w") as bag:
+        bag.write("/rope/goal", numpy_to_rope_state(goal, t(0.5)), t(0.5))
+        for step, offset in enumerate(offsets_m):
+            base = 1.0 + step
+            true = (goal + np.array([0.0, offset]))[::-1]
+            bag.write("/rope/state_true", numpy_to_rope_state(true, t(base)), t(base))
+            estimate = goal + np.array([0.0, 2 * offset])
+            bag.write("/rope/state", numpy_to_rope_state(estimate, t(base)), t(base))
+            if step == len(offsets_m) - 1:
+                bag.write("/mppi/status", status(outcome, step, 0.5, base + 0.05), t(base + 0.05))
+                break
+            bag.write(
+                "/mppi/status",
+                status(PlannerStatus.PLANNING, step, 0.5, base + 0.05),
+                t(base + 0.05),
+            )
+            plan = ActionPlan()
+            plan.header.stamp = t(base)  # the observation it planned from
+            bag.write("/mppi/plan", plan, t(base + 0.1))
+            bag.write(
+                "/mppi/status",
+                status(PlannerStatus.EXECUTING, step, 1.0 + step, base + 0.2),
+                t(base + 0.2),
+            )
+            # The true rope jumps during the action; the analysis must take the observation's.
+            moved = goal + np.array([0.0, 0.5])
+            bag.write("/rope/state_true", numpy_to_rope_state(moved, t(base + 0.5)), t(base + 0.5))
+
+
+def test_l_of_t_is_read_at_each_observation_the_planner_used(tmp_path):
+    path = str(tmp_path / "trial.bag")
+    write_trial(path, [0.04, 0.03, 0.02, 0.01])
+    curve = trials.analyze_bag(path)
+    assert curve.steps == [0, 1, 2, 3]
+    np.testing.assert_allclose(curve.true_m, [0.04, 0.03, 0.02, 0.01], atol=1e-9)
+    np.testing.assert_allclose(curve.estimated_m, [0.08, 0.06, 0.04, 0.02], atol=1e-9)
+    np.testing.assert_allclose(curve.planning_s[:3], [1.0, 2.0, 3.0])
+    assert curve.outcome == "STOPPED"
+    assert curve.at(0) == pytest.approx(0.04) and curve.at(60) == pytest.approx(0.01)
+
+
+def test_summary_csv_and_plot(tmp_path):
+    paths = []
+    for i, offsets in enumerate([[0.04, 0.01], [0.06, 0.03]]):
+        paths.append(str(tmp_path / f"t{i}.bag"))
+        write_trial(paths[-1], offsets, PlannerStatus.REACHED if i == 0 else PlannerStatus.STOPPED)
+    curves = [trials.analyze_bag(p) for p in paths]
+    s = trials.summary(curves)
+    assert s["trials"] == 2
+    assert s["mean_L0_m"] == pytest.approx(0.05)
+    assert s["mean_L60_m"] == pytest.approx(0.02)
+    assert s["share_L60_below_2cm"] == pytest.approx(0.5)
+    assert s["outcomes"] == {"REACHED": 1, "STOPPED": 1}
+    csv_path, png_path = tmp_path / "l.csv", tmp_path / "l.png"
+    assert trials.analyze_main([*paths, "--csv", str(csv_path), "--plot", str(png_path)]) == 0
+    assert len(csv_path.read_text().splitlines()) == 1 + 4
+    assert png_path.stat().st_size > 1000
+
+
+def test_analysis_refuses_what_it_cannot_read(tmp_path, capsys):
+    not_a_bag = tmp_path / "x.bag"
+    not_a_bag.write_text("no bag")
+    assert trials.analyze_main([str(not_a_bag)]) == 1
+    assert "cannot be read as a rosbag" in capsys.readouterr().err
+    no_goal = str(tmp_path / "no_goal.bag")
+    with rosbag.Bag(no_goal, "w") as bag:
+        bag.write("/rope/state_true", numpy_to_rope_state(rope()), rospy.Time(1))
+    with pytest.raises(trials.TrialError, match="no goal"):
+        trials.analyze_bag(no_goal)
+
+
+def test_deviation_takes_the_better_ordering():
+    a = rope()
+    assert trials.deviation(a, a[::-1]) == 0.0
+    assert trials.deviation(a + [0.0, 0.02], a) == pytest.approx(0.02)
+
+
+def test_goal_files_are_checked_with_the_field_named(tmp_path):
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps({"points_m": rope().tolist()}))
+    np.testing.assert_allclose(goals.goal_from_state_file(str(good)), rope())
+    cases = {
+        "not json": "not JSON",
+        json.dumps({"points": []}): "no 'points_m'",
+        json.dumps({"points_m": rope()[:64].tolist()}): "shape (64, 2)",
+        json.dumps({"points_m": [[float("nan"), 0.0]] * 65}): "non-finite",
+    }
+    for text, message in cases.items():
+        path = tmp_path / "bad.json"
+        path.write_text(text)
+        with pytest.raises(goals.GoalError, match=re.escape(message)):
+            goals.goal_from_state_file(str(path))
+    with pytest.raises(goals.GoalError, match="No such file"):
+        goals.goal_from_state_file(str(tmp_path / "missing.json"))
+    with pytest.raises(goals.GoalError, match="expected 0 .. 4294967295"):
+        goals.goal_from_seed(-1)
