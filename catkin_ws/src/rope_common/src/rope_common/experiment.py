@@ -15,6 +15,7 @@ import argparse
 import json
 import math
 import pathlib
+import signal
 import subprocess
 import sys
 import time
@@ -65,8 +66,18 @@ def run_all(args: argparse.Namespace) -> int:
         command += ["--start-seed", str(start_seed), "--goal-seed", str(goal_seed)]
         command += ["--steps", str(args.steps), "--bag", str(bag), "--policy", method, "--quiet"]
         command += ["--timeout", str(args.trial_timeout)]
-        run = subprocess.run(command)
-        if run.returncode == 0:
+        child = subprocess.Popen(command)
+        stop = _forward_signals_to(child)
+        returncode = child.wait()
+        if stop["signal"] is not None:
+            print(
+                f"experiment: stopped by signal {stop['signal']} during pair {pair} ({method}); "
+                "it runs again next time",
+                file=sys.stderr,
+            )
+            report(out)
+            return 128 + stop["signal"]
+        if returncode == 0:
             bag.with_suffix(".done").write_text(
                 json.dumps({"start_seed": start_seed, "goal_seed": goal_seed}) + "\n"
             )
@@ -77,6 +88,19 @@ def run_all(args: argparse.Namespace) -> int:
             )
         report(out)
     return 0
+
+
+def _forward_signals_to(child: subprocess.Popen) -> dict:
+    """SIGTERM and SIGINT go on to the running trial (which closes its bag) and end the loop."""
+    stop = {"signal": None}
+
+    def handler(signum, _frame):
+        stop["signal"] = signum
+        child.send_signal(signal.SIGTERM)
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+    return stop
 
 
 def report(out: pathlib.Path) -> dict:

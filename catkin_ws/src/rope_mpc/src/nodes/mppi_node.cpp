@@ -2,6 +2,7 @@
 // with MppiPlanner through the /dynamics/rollout service, publishes mppi/plan, mppi/status and
 // rope/state_predicted, and executes the first actions of each plan with ActionExecutor through
 // panda/follow_trajectory and the gripper services. Thin adapter: parameters, messages, the loop.
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <memory>
@@ -89,7 +90,14 @@ class MppiNode {
     half_workspace_m_ = workspace_m / 2.0;
 
     executor_ = std::make_unique<ActionExecutor>(panda_model::PandaKinematics(baseInTable()), exec);
+    // Where a grasp just found no rope, or the executor refused to go, is left out for the next
+    // ~failed_grasp_memory plans: the estimate there is likely wrong, and the same plan again
+    // would fail the same way.
+    failed_radius_m_ = param(pnh, "failed_grasp_radius_m", 0.03);
+    failed_memory_ = param(pnh, "failed_grasp_memory", 3);
     const MppiPlanner::Reachable reachable = [this](const Eigen::Vector2d& p) {
+      for (const auto& failed : failed_points_)
+        if ((failed.first - p).norm() < failed_radius_m_) return false;
       return executor_->reachable(p);
     };
     planner_ = std::make_unique<MppiPlanner>(mppi, reachable);
@@ -239,6 +247,10 @@ class MppiNode {
       return;
     }
     publishStatus(Status::PLANNING, "");
+    for (auto& failed : failed_points_) --failed.second;
+    failed_points_.erase(std::remove_if(failed_points_.begin(), failed_points_.end(),
+                                        [](const auto& f) { return f.second < 0; }),
+                         failed_points_.end());
     const ros::WallTime started = ros::WallTime::now();
     Plan plan;
     ServiceRolloutModel::States predicted;
@@ -291,6 +303,7 @@ class MppiNode {
     try {
       motion = executor_->plan(state.row(node).transpose(), displacement, yaw, *q);
     } catch (const ExecutionError& error) {
+      failed_points_.emplace_back(state.row(node).transpose(), failed_memory_);
       return fail(std::string("execution refused: ") + error.what()), false;
     }
     publishStatus(Status::EXECUTING, "node " + std::to_string(node));
@@ -300,6 +313,7 @@ class MppiNode {
       else if (s.kind == ExecutionStep::Kind::kGrasp) problem = grasp();
       else problem = release();
       if (!problem.empty()) {
+        if (s.kind == ExecutionStep::Kind::kGrasp) failed_points_.emplace_back(state.row(node).transpose(), failed_memory_);
         if (s.kind == ExecutionStep::Kind::kGrasp || s.name == "carry") release();  // let go of what is held
         return fail(s.name + ": " + problem), false;
       }
@@ -400,6 +414,9 @@ class MppiNode {
   std::unique_ptr<MppiPlanner> planner_;
   std::unique_ptr<RandomShootingPlanner> random_shooting_;
   MppiPlanner::Reachable reachable_;
+  std::vector<std::pair<Eigen::Vector2d, int>> failed_points_;  // (table point, plans left)
+  double failed_radius_m_ = 0.03;
+  int failed_memory_ = 3;
   double max_action_m_ = 0.03;
   std::string policy_ = "mppi";  // guarded by mutex_: the goal callback sets it with the goal
   int actions_per_plan_ = 1;
