@@ -7,8 +7,8 @@ or from a goal image (perception and refinement), and ``scripts/set_goal``, whic
 
 A state file is JSON with ``points_m``: 65 [x, y] pairs in metres, frame ``table`` (what
 ``estimate_image`` and ``rope_state_for_seed`` write). The goal stays latched while the command
-runs (Ctrl-C, or --duration S wall-clock seconds, ends it; --duration 0 publishes and exits at once, which a
-latched topic survives only while someone holds it)."""
+runs (Ctrl-C, or --duration S wall-clock seconds, ends it; with --duration 0 it publishes and
+exits, and the goal reaches only those already subscribed)."""
 
 import argparse
 import json
