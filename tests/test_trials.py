@@ -127,3 +127,12 @@ def test_goal_files_are_checked_with_the_field_named(tmp_path):
         goals.goal_from_state_file(str(tmp_path / "missing.json"))
     with pytest.raises(goals.GoalError, match="expected 0 .. 4294967295"):
         goals.goal_from_seed(-1)
+
+
+def test_set_goal_exits_non_zero_with_the_reason(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"points_m": [[0.0, 0.0]] * 3}))
+    assert goals.main(["--state", str(bad)]) == 1
+    assert "shape (3, 2), expected (65, 2)" in capsys.readouterr().err
+    assert goals.main(["--image", str(tmp_path / "missing.png")]) == 1
+    assert "is not a file" in capsys.readouterr().err
