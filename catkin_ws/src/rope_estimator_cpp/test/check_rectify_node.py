@@ -29,8 +29,16 @@ class RectifyNodeTest(unittest.TestCase):
         rope = np.stack([x, 0.15 * np.sin(4 * x)], 1)
         reset = rospy.ServiceProxy("/sim/reset", ResetRope)
         self.assertTrue(reset(state=numpy_to_rope_state(rope)).success)
-        truth = rope_state_to_numpy(self.topics.fresh("state"))
+        state = self.topics.fresh("state")
+        truth = rope_state_to_numpy(state)
+        # A view of the reset rope: images rendered before the reset may still be in the
+        # rectifier's queue (the simulator outruns it), so wait for one stamped after the state.
         top = self.topics.fresh("top")
+        for _ in range(50):
+            if top.header.stamp >= state.header.stamp:
+                break
+            top = self.topics.fresh("top")
+        self.assertGreaterEqual(top.header.stamp, state.header.stamp)
         self.assertEqual(
             (top.width, top.height, top.encoding, top.header.frame_id), (224, 224, "rgb8", "table")
         )
