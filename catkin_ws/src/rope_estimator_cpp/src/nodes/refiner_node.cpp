@@ -35,7 +35,7 @@ class RefinerNode {
     pnh.param("sigma_px", options.loss.sigma_px, options.loss.sigma_px);
     pnh.param("iterations", options.max_iterations, options.max_iterations);
     pnh.param("clip_occlusion", options.loss.clip_occlusion, options.loss.clip_occlusion);
-    pnh.param("match_tolerance_s", match_tolerance_s_, 0.05);
+    pnh.param("match_tolerance_s", match_tolerance_s_, 1.0);
     ROS_INFO("~loss = %s, ~sigma_px = %g, ~iterations = %d, ~clip_occlusion = %d, ~match_tolerance_s = %g",
              loss.c_str(), options.loss.sigma_px, options.max_iterations, options.loss.clip_occlusion,
              match_tolerance_s_);
@@ -74,6 +74,9 @@ class RefinerNode {
     std::optional<rope_common::RopePoints> start;
     {
       std::lock_guard<std::mutex> lock(mutex_);
+      // Perception is slower than the camera: its estimate of frame k usually arrives after this
+      // node has had frame k, so a fresh coarse state starts a later frame (the rope moves little
+      // in that time, and the image loss corrects the rest) instead of waiting to be matched.
       if (coarse_ && std::abs((coarse_stamp_ - msg->header.stamp).toSec()) <= match_tolerance_s_) {
         start = coarse_;
         coarse_.reset();  // used once; later frames warm-start from the refined state
@@ -112,7 +115,7 @@ class RefinerNode {
 
   std::unique_ptr<rope_common::TopDownCamera> camera_;
   std::unique_ptr<RopeRefiner> refiner_;
-  double match_tolerance_s_ = 0.05;
+  double match_tolerance_s_ = 1.0;
   std::mutex mutex_;
   std::optional<rope_common::RopePoints> coarse_, last_;
   ros::Time coarse_stamp_;
