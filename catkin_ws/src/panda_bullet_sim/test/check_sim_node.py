@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """rostest node for sim_node.test: services, topics and the trajectory action of sim_node."""
 
+import time
 import unittest
 
 import actionlib
@@ -47,7 +48,11 @@ class SimNodeTest(unittest.TestCase):
         cls.grasp = rospy.ServiceProxy("/panda/gripper/grasp", Grasp)
         cls.release = rospy.ServiceProxy("/panda/gripper/release", Release)
         cls.arm = actionlib.SimpleActionClient("/panda/follow_trajectory", FollowTrajectoryAction)
-        assert cls.arm.wait_for_server(rospy.Duration(60)), "no /panda/follow_trajectory"
+        # Wall-clock deadlines: on sim time at full speed, 60 simulated seconds pass in a moment
+        # while the action client is still connecting.
+        deadline = time.monotonic() + 60.0
+        while not cls.arm.wait_for_server(rospy.Duration(0.5)):
+            assert time.monotonic() < deadline, "no /panda/follow_trajectory within 60 s"
         cls.topics = LatestMessages({
             topic: (topic, kind)
             for topic, kind in (("/rope/state_true", RopeState), ("/camera/image_raw", Image),
@@ -60,7 +65,9 @@ class SimNodeTest(unittest.TestCase):
 
     def run_trajectory(self, goal: FollowTrajectoryGoal) -> FollowTrajectoryResult:
         self.arm.send_goal(goal)
-        self.assertTrue(self.arm.wait_for_result(rospy.Duration(60)), "no trajectory result")
+        deadline = time.monotonic() + 60.0
+        while not self.arm.wait_for_result(rospy.Duration(0.5)):
+            self.assertLess(time.monotonic(), deadline, "no trajectory result within 60 s")
         return self.arm.get_result()
 
     def straight_rope(self) -> np.ndarray:

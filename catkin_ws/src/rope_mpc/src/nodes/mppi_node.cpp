@@ -322,8 +322,13 @@ class MppiNode {
   }
 
   std::string runTrajectory(const ExecutionStep& s) {
-    if (!trajectory_client_.waitForServer(ros::Duration(5.0))) {
-      return "the action server panda/follow_trajectory is not there";
+    // A wall-clock deadline: on sim time, simulated seconds can pass much faster than the
+    // connection to the server is made.
+    const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(10.0);
+    while (!trajectory_client_.waitForServer(ros::Duration(0.1))) {
+      if (ros::WallTime::now() > deadline || !ros::ok()) {
+        return "the action server panda/follow_trajectory is not there (10 s)";
+      }
     }
     rope_msgs::FollowTrajectoryGoal goal;
     goal.trajectory.joint_names.assign(kJointNames, kJointNames + panda_model::kPandaJoints);
