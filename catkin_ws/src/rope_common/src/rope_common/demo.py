@@ -74,20 +74,27 @@ def contact_sheet(
     import rosbag  # noqa: PLC0415
 
     bridge = CvBridge()
-    images, estimates = [], []
+    images, estimates, plans = [], [], []
+    topics = ["/camera/image_topdown", "/rope/state", "/mppi/plan"]
     with rosbag.Bag(bag_path) as bag:
-        for topic, msg, _ in bag.read_messages(topics=["/camera/image_topdown", "/rope/state"]):
+        for topic, msg, _ in bag.read_messages(topics=topics):
             if topic == "/camera/image_topdown":
                 images.append((msg.header.stamp.to_sec(), bridge.imgmsg_to_cv2(msg, "rgb8")))
-            else:
+            elif topic == "/rope/state":
                 estimates.append((msg.header.stamp.to_sec(), trials._points(msg)))
+            else:
+                plans.append(msg.header.stamp.to_sec())
     if not images:
         raise RuntimeError(f"{bag_path} has no top-down images")
 
     def estimate_at(t: float):
         return trials._nearest(estimates, t)
 
-    first, last = images[0], images[-1]
+    # The start: the first image from the observation the first plan used or later (the bag's
+    # first images can predate the reset, still in the rectifier's queue).
+    start_stamp = plans[0] if plans else images[0][0]
+    first = next((i for i in images if i[0] >= start_stamp - 1e-6), images[0])
+    last = images[-1]
     tiles = [
         draw(first[1], estimate_at(first[0]), camera, "start (estimate drawn)"),
         draw(goal_image, goal_points, camera, "goal image (its estimate)", (0, 160, 0)),
