@@ -25,6 +25,7 @@
 #include "panda_bullet_sim/rope_world.h"
 #include "panda_bullet_sim/sim_config.h"
 #include "rope_common/rope_markers.h"
+#include "rope_common/node_params.h"
 #include "rope_common/rope_msgs_conversions.h"
 #include "rope_msgs/FollowTrajectoryAction.h"
 #include "rope_msgs/Grasp.h"
@@ -38,19 +39,11 @@ using panda_model::JointTrajectory;
 using panda_model::TrajectoryCheck;
 using panda_model::TrajectoryPoint;
 
-const char* const kJointNames[kPandaJoints] = {"panda_joint1", "panda_joint2", "panda_joint3",
-                                               "panda_joint4", "panda_joint5", "panda_joint6",
-                                               "panda_joint7"};
+using panda_model::kJointNames;
 
 template <typename T>
-T param(ros::NodeHandle& nh, const std::string& name, const T& fallback) {
-  T value;
-  if (nh.getParam(name, value)) {
-    ROS_INFO_STREAM("~" << name << " = " << value);
-    return value;
-  }
-  ROS_INFO_STREAM("~" << name << " = " << fallback << " (default)");
-  return fallback;
+T param(ros::NodeHandle& pnh, const std::string& name, const T& fallback) {
+  return rope_common::loggedParam(pnh, name, fallback);
 }
 
 Eigen::Vector3d vectorParam(ros::NodeHandle& nh, const std::string& name, const Eigen::Vector3d& fallback) {

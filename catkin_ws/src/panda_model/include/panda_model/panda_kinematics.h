@@ -16,6 +16,11 @@ namespace panda_model {
 constexpr int kPandaJoints = 7;
 using JointVector = Eigen::Matrix<double, kPandaJoints, 1>;
 
+/// The joints' names in franka_ros and on /joint_states, in JointVector order.
+inline constexpr const char* kJointNames[kPandaJoints] = {
+    "panda_joint1", "panda_joint2", "panda_joint3", "panda_joint4",
+    "panda_joint5", "panda_joint6", "panda_joint7"};
+
 /// Franka's documented joint limits (radians, rad/s).
 struct PandaLimits {
   static JointVector positionMin();

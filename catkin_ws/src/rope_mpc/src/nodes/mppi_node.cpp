@@ -16,6 +16,7 @@
 #include <tf2_ros/transform_listener.h>
 
 #include "rope_common/rope_geometry.h"
+#include "rope_common/node_params.h"
 #include "rope_common/rope_msgs_conversions.h"
 #include "rope_mpc/action_executor.h"
 #include "rope_mpc/baseline_policies.h"
@@ -34,19 +35,11 @@ namespace {
 using rope_common::RopePoints;
 using Status = rope_msgs::PlannerStatus;
 
-const char* const kJointNames[panda_model::kPandaJoints] = {
-    "panda_joint1", "panda_joint2", "panda_joint3", "panda_joint4",
-    "panda_joint5", "panda_joint6", "panda_joint7"};
+using panda_model::kJointNames;
 
 template <typename T>
 T param(ros::NodeHandle& pnh, const std::string& name, const T& fallback) {
-  T value;
-  if (pnh.getParam(name, value)) {
-    ROS_INFO_STREAM("~" << name << " = " << value);
-    return value;
-  }
-  ROS_INFO_STREAM("~" << name << " = " << fallback << " (default)");
-  return fallback;
+  return rope_common::loggedParam(pnh, name, fallback);
 }
 
 class MppiNode {
