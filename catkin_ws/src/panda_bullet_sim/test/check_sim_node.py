@@ -80,7 +80,14 @@ class SimNodeTest(unittest.TestCase):
         self.assertTrue(answer.success, answer.message)
         reset_to = rope_state_to_numpy(answer.state)
         np.testing.assert_allclose(reset_to, self.straight_rope(), atol=0.01)
-        state = rope_state_to_numpy(self.fresh("/rope/state_true"))
+        # A state published before the reset may still be on its way: take one stamped after it.
+        msg = self.fresh("/rope/state_true")
+        for _ in range(50):
+            if msg.header.stamp >= answer.state.header.stamp:
+                break
+            msg = self.fresh("/rope/state_true")
+        self.assertGreaterEqual(msg.header.stamp, answer.state.header.stamp)
+        state = rope_state_to_numpy(msg)
         np.testing.assert_allclose(state, self.straight_rope(), atol=0.01)
         image = self.fresh("/camera/image_raw")
         self.assertEqual((image.width, image.height, image.encoding), (640, 480, "rgb8"))
