@@ -24,7 +24,7 @@ from cv_bridge import CvBridge
 from sensor_msgs.msg import Image
 
 from rope_common import goals, trials
-from rope_common.conversions import numpy_to_rope_state
+from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
 from rope_common.topdown_camera import TopDownCamera
 from rope_msgs.srv import ResetRope
 
@@ -81,14 +81,14 @@ def contact_sheet(
             if topic == "/camera/image_topdown":
                 images.append((msg.header.stamp.to_sec(), bridge.imgmsg_to_cv2(msg, "rgb8")))
             elif topic == "/rope/state":
-                estimates.append((msg.header.stamp.to_sec(), trials._points(msg)))
+                estimates.append((msg.header.stamp.to_sec(), rope_state_to_numpy(msg)))
             else:
                 plans.append(msg.header.stamp.to_sec())
     if not images:
         raise RuntimeError(f"{bag_path} has no top-down images")
 
     def estimate_at(t: float):
-        return trials._nearest(estimates, t)
+        return trials.nearest_in_time(estimates, t)
 
     # The start: the first image from the observation the first plan used or later (the bag's
     # first images can predate the reset, still in the rectifier's queue).

@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rope_common.conversions import rope_state_to_numpy
+
 TOPICS = {
     "/camera/image_topdown": ("sensor_msgs.msg", "Image"),
     "/rope/state": ("rope_msgs.msg", "RopeState"),
@@ -53,10 +55,6 @@ def deviation(state: np.ndarray, goal: np.ndarray) -> float:
     return float(min(forward, backward))
 
 
-def _points(msg) -> np.ndarray:
-    return np.array([[p.x, p.y] for p in msg.points], dtype=np.float64)
-
-
 # --------------------------------------------------------------------------------------------
 # Analysis
 
@@ -78,7 +76,8 @@ class TrialCurve:
         return self.true_m[max(index, 0)]
 
 
-def _nearest(series: list[tuple[float, np.ndarray]], t: float) -> np.ndarray | None:
+def nearest_in_time(series: list[tuple[float, np.ndarray]], t: float) -> np.ndarray | None:
+    """The value of the (stamp, value) pair whose stamp is nearest ``t``; None when empty."""
     if not series:
         return None
     stamps = np.array([s for s, _ in series])
@@ -103,11 +102,11 @@ def analyze_bag(path: str) -> TrialCurve:
         ):
             if topic == "/rope/goal":
                 if msg.points:
-                    goal = _points(msg)
+                    goal = rope_state_to_numpy(msg)
             elif topic == "/rope/state_true":
-                true_states.append((msg.header.stamp.to_sec(), _points(msg)))
+                true_states.append((msg.header.stamp.to_sec(), rope_state_to_numpy(msg)))
             elif topic == "/rope/state":
-                estimates.append((msg.header.stamp.to_sec(), _points(msg)))
+                estimates.append((msg.header.stamp.to_sec(), rope_state_to_numpy(msg)))
             elif topic == "/mppi/plan":
                 events.append((received.to_sec(), "plan", msg))
             elif topic == "/mppi/status":
@@ -122,8 +121,8 @@ def analyze_bag(path: str) -> TrialCurve:
     planned_step = None
 
     def record(t: float, s: int) -> None:
-        true = _nearest(true_states, t)
-        est = _nearest(estimates, t)
+        true = nearest_in_time(true_states, t)
+        est = nearest_in_time(estimates, t)
         by_step[s] = (deviation(true, goal), deviation(est, goal) if est is not None else math.nan)
 
     # In the order they were recorded: a plan comes after the PLANNING status of its step (its
@@ -335,7 +334,7 @@ def run_main(argv: list[str] | None = None) -> int:
     latest_true = {"points": None}
 
     def on_true(msg) -> None:
-        latest_true["points"] = _points(msg)
+        latest_true["points"] = rope_state_to_numpy(msg)
 
     def on_status(msg) -> None:
         if started["stamp"] is None or msg.header.stamp < started["stamp"]:
