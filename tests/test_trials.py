@@ -136,3 +136,34 @@ def test_set_goal_exits_non_zero_with_the_reason(tmp_path, capsys):
     assert "shape (3, 2), expected (65, 2)" in capsys.readouterr().err
     assert goals.main(["--image", str(tmp_path / "missing.png")]) == 1
     assert "is not a file" in capsys.readouterr().err
+
+
+def test_experiment_pairs_are_near_reachable_and_reused(tmp_path):
+    """choose_pair through the real rope_state_for_seed and reachable_points: the goal lies
+    within the radius's reach of the start, every point of both is reachable, the choice is
+    written and read back, and a different radius on the same folder is refused."""
+    from rope_common import experiment  # noqa: PLC0415
+
+    chosen = experiment.choose_pair(tmp_path, 0, 100, 0.3)
+    start = np.asarray(chosen["start_points_m"])
+    goal = goals.goal_from_state_file(str(experiment.pair_path(tmp_path, 0)))
+    np.testing.assert_allclose(start, goals.goal_from_seed(chosen["start_seed"]))
+    assert chosen["goal_seed"] == chosen["start_seed"] + experiment.GOAL_SEED_OFFSET
+    assert trials.deviation(start, goal) == pytest.approx(chosen["L0_m"])
+    assert 0.02 < chosen["L0_m"] < 0.3
+    assert goals.all_reachable(np.concatenate([start, goal]))
+    assert experiment.choose_pair(tmp_path, 0, 100, 0.3) == chosen
+    with pytest.raises(goals.GoalError, match="chosen with --goal-radius-m 0.3"):
+        experiment.choose_pair(tmp_path, 0, 100, 0.2)
+    # A radius of 0 is the start's own rope.
+    same = goals.goal_near_seed(chosen["goal_seed"], chosen["start_seed"], 0.0)
+    assert trials.deviation(start, same) < 0.005
+
+
+def test_reachability_and_near_goal_errors():
+    assert not goals.all_reachable(np.array([[0.0, 0.0], [0.45, 0.45]]))  # far corner
+    assert goals.all_reachable(np.array([[0.0, 0.0], [-0.1, 0.3]]))
+    with pytest.raises(goals.GoalError, match="radius is 2.0 m"):
+        goals.goal_near_seed(1, 2, 2.0)
+    with pytest.raises(goals.GoalError, match="near seed is -3"):
+        goals.goal_near_seed(1, -3, 0.1)

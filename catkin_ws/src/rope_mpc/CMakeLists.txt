@@ -48,8 +48,10 @@ add_executable(mppi_node src/nodes/mppi_node.cpp)
 target_link_libraries(mppi_node ${PROJECT_NAME}_ros)
 add_executable(bench_planning src/tools/bench_planning.cpp)
 target_link_libraries(bench_planning ${PROJECT_NAME}_ros)
+add_executable(reachable_points src/tools/reachable_points.cpp)
+target_link_libraries(reachable_points ${PROJECT_NAME})
 
-install(TARGETS ${PROJECT_NAME} ${PROJECT_NAME}_ros mppi_node bench_planning
+install(TARGETS ${PROJECT_NAME} ${PROJECT_NAME}_ros mppi_node bench_planning reachable_points
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})

@@ -192,11 +192,26 @@ void RopeWorld::reset(const rope_common::Polyline& planar) {
   keepShape();
 }
 
-void RopeWorld::resetRandom(std::mt19937_64& rng) {
+namespace {
+
+rope_common::RandomRopeParams randomRopeParams(const RopeParams& params) {
   rope_common::RandomRopeParams random;
-  random.length_m = params_.length_m;
-  random.workspace_m = params_.workspace_m;
-  reset(rope_common::randomBSplineRope(rng, random));
+  random.length_m = params.length_m;
+  random.workspace_m = params.workspace_m;
+  return random;
+}
+
+}  // namespace
+
+void RopeWorld::resetRandom(std::mt19937_64& rng) {
+  reset(rope_common::randomBSplineRope(rng, randomRopeParams(params_)));
+}
+
+void RopeWorld::resetRandomNear(std::mt19937_64& start_rng, std::mt19937_64& rng, double radius_m) {
+  const rope_common::RandomRopeParams random = randomRopeParams(params_);
+  rope_common::Polyline control;
+  rope_common::randomBSplineRope(start_rng, random, &control);
+  reset(rope_common::perturbedBSplineRope(rng, random, control, radius_m));
 }
 
 int RopeWorld::simNodeOfStatePoint(int node) const {

@@ -84,21 +84,34 @@ Polyline clampedCubicBSpline(const Polyline& control, int samples) {
   return out;
 }
 
-Polyline randomBSplineRope(std::mt19937_64& rng, const RandomRopeParams& params) {
+namespace {
+
+constexpr int kRopeSamples = 400;
+
+/// `curve` scaled about its centroid to `length_m`; the same map applied to `control`.
+void scaleToLength(double length_m, Polyline& curve, Polyline& control) {
+  const double length = polylineLength(curve);
+  const Eigen::RowVector2d centroid = curve.colwise().mean();
+  const double scale = length_m / length;
+  curve = ((curve.rowwise() - centroid) * scale).eval();
+  control = ((control.rowwise() - centroid) * scale).eval();
+}
+
+}  // namespace
+
+Polyline randomBSplineRope(std::mt19937_64& rng, const RandomRopeParams& params,
+                           Polyline* control_out) {
   const double half = params.workspace_m / 2.0 - params.margin_m;
   if (!(params.length_m > 0.0) || !(half > 0.0))
     throw std::invalid_argument("random rope needs length_m > 0 and workspace_m > 2 margin_m");
   std::uniform_real_distribution<double> unit(0.0, 1.0);
-  constexpr int kSamples = 400;
   for (int attempt = 0; attempt < params.max_attempts; ++attempt) {
     Polyline control(params.control_points, 2);
     for (Eigen::Index i = 0; i < control.rows(); ++i)
       control.row(i) << (2.0 * unit(rng) - 1.0) * half, (2.0 * unit(rng) - 1.0) * half;
-    Polyline curve = clampedCubicBSpline(control, kSamples);
-    const double length = polylineLength(curve);
-    if (!(length > 1e-6)) continue;
-    const Eigen::RowVector2d centroid = curve.colwise().mean();
-    curve = ((curve.rowwise() - centroid) * (params.length_m / length)).eval();
+    Polyline curve = clampedCubicBSpline(control, kRopeSamples);
+    if (!(polylineLength(curve) > 1e-6)) continue;
+    scaleToLength(params.length_m, curve, control);
     const Eigen::RowVector2d low = curve.colwise().minCoeff();
     const Eigen::RowVector2d high = curve.colwise().maxCoeff();
     const Eigen::RowVector2d room = Eigen::RowVector2d::Constant(2.0 * half) - (high - low);
@@ -106,9 +119,54 @@ Polyline randomBSplineRope(std::mt19937_64& rng, const RandomRopeParams& params)
     const Eigen::RowVector2d shift(-half - low.x() + unit(rng) * room.x(),
                                    -half - low.y() + unit(rng) * room.y());
     curve.rowwise() += shift;
+    if (control_out) *control_out = (control.rowwise() + shift).eval();
     return curve;
   }
   throw std::runtime_error("no random rope of length " + std::to_string(params.length_m) +
+                           " m fits a workspace of " + std::to_string(params.workspace_m) +
+                           " m in " + std::to_string(params.max_attempts) + " attempts");
+}
+
+Polyline perturbedBSplineRope(std::mt19937_64& rng, const RandomRopeParams& params,
+                              const Polyline& control, double radius_m) {
+  const double half = params.workspace_m / 2.0 - params.margin_m;
+  if (!(params.length_m > 0.0) || !(half > 0.0))
+    throw std::invalid_argument("random rope needs length_m > 0 and workspace_m > 2 margin_m");
+  if (control.rows() < 4 || control.cols() != 2)
+    throw std::invalid_argument("perturbed rope needs at least 4 planar control points, got " +
+                                std::to_string(control.rows()) + " x " +
+                                std::to_string(control.cols()));
+  if (!(radius_m >= 0.0))
+    throw std::invalid_argument("perturbation radius_m is " + std::to_string(radius_m) +
+                                ", expected >= 0");
+  constexpr double kPi = 3.14159265358979323846;
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  for (int attempt = 0; attempt < params.max_attempts; ++attempt) {
+    Polyline moved = control;
+    for (Eigen::Index i = 0; i < moved.rows(); ++i) {
+      const double r = radius_m * std::sqrt(unit(rng));  // uniform over the disc
+      const double angle = 2.0 * kPi * unit(rng);
+      moved(i, 0) += r * std::cos(angle);
+      moved(i, 1) += r * std::sin(angle);
+    }
+    Polyline curve = clampedCubicBSpline(moved, kRopeSamples);
+    if (!(polylineLength(curve) > 1e-6)) continue;
+    const Eigen::RowVector2d centroid = curve.colwise().mean();
+    Polyline unused = moved;
+    scaleToLength(params.length_m, curve, unused);
+    curve.rowwise() += centroid;  // scaled about its own centroid, which stays where it was
+    const Eigen::RowVector2d low = curve.colwise().minCoeff();
+    const Eigen::RowVector2d high = curve.colwise().maxCoeff();
+    if (((high - low).array() > 2.0 * half).any()) continue;  // too large to fit: draw again
+    Eigen::RowVector2d shift = Eigen::RowVector2d::Zero();
+    for (int axis = 0; axis < 2; ++axis) {
+      if (low(axis) < -half) shift(axis) = -half - low(axis);
+      if (high(axis) > half) shift(axis) = half - high(axis);
+    }
+    curve.rowwise() += shift;
+    return curve;
+  }
+  throw std::runtime_error("no perturbed rope of length " + std::to_string(params.length_m) +
                            " m fits a workspace of " + std::to_string(params.workspace_m) +
                            " m in " + std::to_string(params.max_attempts) + " attempts");
 }

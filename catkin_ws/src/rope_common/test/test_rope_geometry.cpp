@@ -29,7 +29,9 @@ TEST(PolylineTest, ResampleIsEquidistantAndKeepsEnds) {
   for (int i = 1; i < 8; ++i) {
     const double d = (r.row(i) - r.row(i - 1)).norm();
     // Chords across the corner are shorter than the arc; elsewhere exactly 1.
-    if (i != 3 && i != 4) EXPECT_NEAR(d, 1.0, 1e-12) << i;
+    if (i != 3 && i != 4) {
+      EXPECT_NEAR(d, 1.0, 1e-12) << i;
+    }
   }
 }
 
@@ -93,6 +95,49 @@ TEST(RandomRopeTest, ImpossibleRopeThrows) {
   params.max_attempts = 20;
   std::mt19937_64 rng(1);
   EXPECT_THROW(randomBSplineRope(rng, params), std::runtime_error);
+}
+
+TEST(RandomRopeTest, GivesTheControlPointsOfTheCurveItReturns) {
+  RandomRopeParams params;
+  std::mt19937_64 a(11), b(11);
+  Polyline control;
+  const Polyline rope = randomBSplineRope(a, params, &control);
+  EXPECT_EQ(rope, randomBSplineRope(b, params));  // asking for them changes nothing
+  ASSERT_EQ(control.rows(), params.control_points);
+  EXPECT_TRUE(clampedCubicBSpline(control, static_cast<int>(rope.rows())).isApprox(rope, 1e-12));
+}
+
+TEST(PerturbedRopeTest, StaysNearTheStartHasTheLengthAndFits) {
+  RandomRopeParams params;
+  std::mt19937_64 start_rng(5);
+  Polyline control;
+  const RopePoints start = resampleToState(randomBSplineRope(start_rng, params, &control));
+  std::mt19937_64 same(9);
+  EXPECT_TRUE(resampleToState(perturbedBSplineRope(same, params, control, 0.0)).isApprox(start, 1e-9));
+  double previous = 0.0;
+  for (const double radius : {0.05, 0.15, 0.4}) {
+    double total = 0.0;
+    for (int k = 0; k < 30; ++k) {
+      std::mt19937_64 rng(100 + k);
+      const Polyline rope = perturbedBSplineRope(rng, params, control, radius);
+      EXPECT_NEAR(polylineLength(rope), params.length_m, 1e-9);
+      EXPECT_LE(rope.cwiseAbs().maxCoeff(), 0.5 - params.margin_m + 1e-9);
+      total += averageDeviation(resampleToState(rope), start);
+    }
+    const double mean = total / 30;
+    EXPECT_GT(mean, previous) << radius;  // farther for a larger radius
+    EXPECT_LT(mean, radius) << radius;    // the curve moves less than its control points
+    previous = mean;
+  }
+  std::mt19937_64 a(3), b(3);
+  EXPECT_EQ(perturbedBSplineRope(a, params, control, 0.1), perturbedBSplineRope(b, params, control, 0.1));
+}
+
+TEST(PerturbedRopeTest, BadInputThrows) {
+  RandomRopeParams params;
+  std::mt19937_64 rng(1);
+  EXPECT_THROW(perturbedBSplineRope(rng, params, Polyline::Zero(3, 2), 0.1), std::invalid_argument);
+  EXPECT_THROW(perturbedBSplineRope(rng, params, Polyline::Random(6, 2), -0.1), std::invalid_argument);
 }
 
 TEST(DeviationTest, AverageAndMaximum) {

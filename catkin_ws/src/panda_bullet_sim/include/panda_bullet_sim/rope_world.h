@@ -57,6 +57,10 @@ class RopeWorld {
   void reset(const rope_common::Polyline& planar);
   /// Lays the rope along a random b-spline with 6 control points inside the workspace.
   void resetRandom(std::mt19937_64& rng);
+  /// Lays the rope along a random b-spline near the one resetRandom(start_rng) lays: its control
+  /// points each moved by up to `radius_m` (rope_common::perturbedBSplineRope), drawn from `rng`.
+  /// For start/goal pairs a given distance apart. Throws std::invalid_argument for radius_m < 0.
+  void resetRandomNear(std::mt19937_64& start_rng, std::mt19937_64& rng, double radius_m);
 
   /// One action (paper Sec. IV-A): grasp state point `node` (0..64), lift it by grasp_height_m,
   /// move it by `displacement_m` (metres, `table`) at no more than max_speed_mps, lower it,

@@ -41,7 +41,19 @@ struct RandomRopeParams {
 /// polyline (x, y). The control points are drawn in the workspace, the curve is scaled about its
 /// centroid to the rope's length and shifted to a random place where it fits. Deterministic for a
 /// given generator state. Throws std::runtime_error when no try fits (rope far too long).
-Polyline randomBSplineRope(std::mt19937_64& rng, const RandomRopeParams& params);
+/// `control_out`, when given, receives the control points of the returned curve (the drawn ones
+/// scaled and shifted with it: clampedCubicBSpline of them is the returned polyline).
+Polyline randomBSplineRope(std::mt19937_64& rng, const RandomRopeParams& params,
+                           Polyline* control_out = nullptr);
+
+/// A random b-spline rope near another: each of `control`'s points moved by an offset drawn
+/// uniformly from a disc of radius `radius_m`, the curve scaled about its centroid to the rope's
+/// length and then shifted by the least amount that puts it inside the workspace (drawn again
+/// when it is too large to fit). radius_m = 0 gives the rope of `control` itself, at its length.
+/// Deterministic for a given generator state. Throws std::invalid_argument for fewer than 4
+/// control points or a negative radius, std::runtime_error when no try fits.
+Polyline perturbedBSplineRope(std::mt19937_64& rng, const RandomRopeParams& params,
+                              const Polyline& control, double radius_m);
 
 /// mean_i |a_i - b_i| (the paper's average deviation), metres.
 double averageDeviation(const RopePoints& a, const RopePoints& b);

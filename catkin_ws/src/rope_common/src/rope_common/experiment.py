@@ -3,12 +3,18 @@ the rope's length, each method on the same pairs and the same step budget, one r
 each; then L(t) per method as CSV, plot and a table.
 
     scripts/experiment_manipulation [--pairs N] [--steps T] [--methods mppi,random_shooting,greedy]
-                                    [--first-seed S] [--out DIR] [--oracle-state]
+                                    [--first-seed S] [--goal-radius-m R] [--out DIR]
     python -m rope_common.experiment report --out DIR      (tables and plots from what is there)
 
-Pair i starts from the rope of seed S + i and has the goal of seed S + 10000 + i (the settled
-rope sim_node lays for that seed). A trial whose bag is in DIR/bags with its ``.done`` marker is
-skipped, so an interrupted experiment resumes where it stopped. ``report`` writes
+Pairs: the start of pair i is the rope sim_node lays for a seed s (tried in turn from
+S + 1000 i), its goal a b-spline near it: the start's control points each moved by up to
+``--goal-radius-m`` (default 0.3 m, which puts the goal about 11 cm from the start in average
+deviation), drawn from seed s + 500000; a pair is kept only when the arm can reach every point of
+both ropes (rope_mpc's reachable_points). Independent random ropes in the 1 m workspace lie
+30-60 cm apart, farther than 60 actions of at most 3 cm can carry a whole rope, and a third of
+the workspace is out of the arm's reach. The chosen pair is written to DIR/pairs/pairNNN.json
+(seeds, both states, L(0)) and reused. A trial whose bag is in DIR/bags with its ``.done`` marker
+is skipped, so an interrupted experiment resumes where it stopped. ``report`` writes
 DIR/results.json, DIR/results.md, DIR/l_of_t.csv and DIR/l_of_t.png."""
 
 import argparse
@@ -20,7 +26,9 @@ import subprocess
 import sys
 import time
 
-from rope_common import trials
+import numpy as np
+
+from rope_common import goals, trials
 
 METHODS = ("mppi", "random_shooting", "greedy")
 LABELS = {
@@ -32,6 +40,51 @@ LABELS = {
 
 def bag_path(out: pathlib.Path, method: str, pair: int) -> pathlib.Path:
     return out / "bags" / f"{method}_pair{pair:03d}.bag"
+
+
+GOAL_SEED_OFFSET = 500000
+PAIR_TRIES = 200
+
+
+def pair_path(out: pathlib.Path, pair: int) -> pathlib.Path:
+    return out / "pairs" / f"pair{pair:03d}.json"
+
+
+def choose_pair(out: pathlib.Path, pair: int, first_seed: int, radius_m: float) -> dict:
+    """Pair ``pair``'s seeds and states: read back when chosen before (with the same radius),
+    else the first start seed from first_seed + 1000 pair whose start and goal are reachable."""
+    path = pair_path(out, pair)
+    if path.exists():
+        chosen = json.loads(path.read_text())
+        if chosen.get("radius_m") != radius_m:
+            raise goals.GoalError(
+                f"{path} was chosen with --goal-radius-m {chosen.get('radius_m')}, not "
+                f"{radius_m}; use another --out or that radius"
+            )
+        return chosen
+    for k in range(PAIR_TRIES):
+        start_seed = first_seed + 1000 * pair + k
+        goal_seed = start_seed + GOAL_SEED_OFFSET
+        start = goals.goal_from_seed(start_seed)
+        goal = goals.goal_near_seed(goal_seed, start_seed, radius_m)
+        if goals.all_reachable(np.concatenate([start, goal])):
+            chosen = {
+                "pair": pair,
+                "start_seed": start_seed,
+                "goal_seed": goal_seed,
+                "radius_m": radius_m,
+                "L0_m": trials.deviation(start, goal),
+                "rejected_unreachable": k,
+                "start_points_m": start.tolist(),
+                "points_m": goal.tolist(),  # the goal (run_trial --goal-state reads points_m)
+            }
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(chosen) + "\n")
+            return chosen
+    raise goals.GoalError(
+        f"pair {pair}: no start seed from {first_seed + 1000 * pair} on gave a reachable pair "
+        f"in {PAIR_TRIES} tries"
+    )
 
 
 def run_all(args: argparse.Namespace) -> int:
@@ -53,7 +106,12 @@ def run_all(args: argparse.Namespace) -> int:
     started = time.monotonic()
     for n, (pair, method) in enumerate(todo):
         bag = bag_path(out, method, pair)
-        start_seed, goal_seed = args.first_seed + pair, args.first_seed + 10000 + pair
+        try:
+            chosen = choose_pair(out, pair, args.first_seed, args.goal_radius_m)
+        except goals.GoalError as error:
+            print(f"experiment: {error}", file=sys.stderr)
+            return 1
+        start_seed, goal_seed = chosen["start_seed"], chosen["goal_seed"]
         elapsed = time.monotonic() - started
         eta = "" if n == 0 else f", about {elapsed / n * (len(todo) - n) / 60:.0f} min left"
         print(
@@ -63,7 +121,7 @@ def run_all(args: argparse.Namespace) -> int:
             flush=True,
         )
         command = [sys.executable, "-m", "rope_common.trials", "run"]
-        command += ["--start-seed", str(start_seed), "--goal-seed", str(goal_seed)]
+        command += ["--start-seed", str(start_seed), "--goal-state", str(pair_path(out, pair))]
         command += ["--steps", str(args.steps), "--bag", str(bag), "--policy", method, "--quiet"]
         command += ["--timeout", str(args.trial_timeout)]
         child = subprocess.Popen(command)
@@ -144,11 +202,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--methods", default=",".join(METHODS))
     parser.add_argument("--first-seed", type=int, default=100)
+    parser.add_argument(
+        "--goal-radius-m",
+        type=float,
+        default=0.3,
+        help="how far each goal control point lies from the start's, at most (metres)",
+    )
     parser.add_argument("--trial-timeout", type=float, default=3600.0, help="wall seconds")
     parser.add_argument("--out", default="runs/experiment_manipulation")
     args = parser.parse_args(argv)
     if args.pairs < 1 or args.steps < 1:
         print("experiment: --pairs and --steps must be >= 1", file=sys.stderr)
+        return 2
+    if not 0.0 <= args.goal_radius_m <= 1.0:
+        print(
+            f"experiment: --goal-radius-m is {args.goal_radius_m}, expected 0 .. 1", file=sys.stderr
+        )
         return 2
     if args.command == "report":
         results = report(pathlib.Path(args.out))

@@ -77,6 +77,32 @@ def goal_from_seed(seed: int) -> np.ndarray:
     return points_from_json(out, f"rope_state_for_seed --seed {seed}")
 
 
+def goal_near_seed(seed: int, near_seed: int, radius_m: float) -> np.ndarray:
+    """The settled b-spline rope near the one of ``near_seed``: its control points each moved by
+    up to ``radius_m``, drawn from ``seed`` (rope_state_for_seed --near-seed)."""
+    for name, value in (("seed", seed), ("near seed", near_seed)):
+        if not 0 <= value <= 0xFFFFFFFF:
+            raise GoalError(f"{name} is {value}, expected 0 .. 4294967295")
+    if not 0.0 <= radius_m <= 1.0:
+        raise GoalError(f"radius is {radius_m} m, expected 0 .. 1")
+    command = ["rosrun", "panda_bullet_sim", "rope_state_for_seed", "--seed", str(seed)]
+    command += ["--near-seed", str(near_seed), "--radius-m", repr(radius_m)]
+    what = f"rope_state_for_seed --seed {seed} --near-seed {near_seed} --radius-m {radius_m}"
+    return points_from_json(_run(command, what), what)
+
+
+def all_reachable(points: np.ndarray) -> bool:
+    """Whether the arm can grasp at every point (rope_mpc's reachable_points, the planners'
+    test, for the simulator's base pose)."""
+    text = "".join(f"{x:.6f} {y:.6f}\n" for x, y in np.asarray(points, np.float64))
+    run = subprocess.run(
+        ["rosrun", "rope_mpc", "reachable_points"], input=text, capture_output=True, text=True
+    )
+    if run.returncode != 0:
+        raise GoalError(f"reachable_points failed ({run.returncode}): {run.stderr.strip()}")
+    return run.stdout.strip().splitlines()[-1] == "all 1"
+
+
 def goal_from_image(image: str, checkpoint: str, refine: bool, workspace_m: float) -> np.ndarray:
     """Perception (and the image-loss refinement) on a goal image of any size."""
     if not pathlib.Path(image).is_file():
