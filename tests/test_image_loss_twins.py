@@ -52,17 +52,18 @@ def test_torch_and_cpp_agree_on_the_shared_vectors(tmp_path):
 
 def test_the_refiners_agree_step_by_step(tmp_path):
     """C++ refine_image and rope_learning.image_refiner: the same total loss (image loss plus chain
-    regulariser) at every one of 5 fixed iterations, on a shared case."""
-    from rope_learning.image_refiner import RefinerOptions, refine
+    regulariser) at every one of the rigid stage's 12 and the point stage's 5 fixed iterations,
+    on a shared case started 3 px off."""
+    from rope_learning.image_refiner import RefinerOptions, refine, refiner_loss_options
 
     case = json.loads(VECTORS.read_text())["cases"][1]  # GMM, no clipping
     # refine_image resamples its init to 65 points at equal steps along the polyline; the torch
     # refiner starts from the same resampling.
-    raw = np.array(case["points_px"])
+    raw = np.array(case["points_px"]) + np.array([2.0, -2.2])  # a rigid stage with work to do
     arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(raw, axis=0), axis=1))])
     even = np.linspace(0, arc[-1], 65)
     start = np.stack([np.interp(even, arc, raw[:, 0]), np.interp(even, arc, raw[:, 1])], 1)
-    (tmp_path / "init.json").write_text(json.dumps({"points_px": case["points_px"]}))
+    (tmp_path / "init.json").write_text(json.dumps({"points_px": raw.tolist()}))
     subprocess.run(
         [
             "rosrun",
@@ -88,7 +89,7 @@ def test_the_refiners_agree_step_by_step(tmp_path):
     cpp_losses = json.loads((tmp_path / "out.json").read_text())["loss"]
     image = cv2.imread(str(VECTORS.parent / case["image"]))[..., ::-1].copy()
     options = RefinerOptions(
-        loss=ImageLossOptions(sigma_px=case["sigma_px"], clip_occlusion=False),
+        loss=refiner_loss_options(sigma_px=case["sigma_px"], clip_occlusion=False),
         max_iterations=5,
         fixed_iterations=True,
     )
@@ -97,6 +98,6 @@ def test_the_refiners_agree_step_by_step(tmp_path):
         torch.from_numpy(start),
         options,
     )
-    assert len(cpp_losses) == len(torch_losses) == 5
+    assert len(cpp_losses) == len(torch_losses) == 12 + 5
     np.testing.assert_allclose(torch_losses, cpp_losses, rtol=1e-4)
-    assert min(torch_losses) < torch_losses[0]
+    assert min(torch_losses[:12]) < torch_losses[0]  # the rigid stage found a better place

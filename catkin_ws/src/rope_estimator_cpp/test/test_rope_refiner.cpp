@@ -57,6 +57,37 @@ TEST(RopeRefinerTest, PullsAnOffsetEstimateOntoTheRope) {
   EXPECT_GT(result.confidence.mean(), 0.5);
 }
 
+TEST(RopeRefinerTest, RigidStageRemovesAShiftAlongTheRope) {
+  // The whole rope moved 3 px and turned 3 degrees about its centroid: per-point steps alone put
+  // it back on the rope but leave it shifted along itself; the rigid stage takes the motion out.
+  const PixelPoints truth = wavyRope(224);
+  const cv::Mat image = drawRope(truth, 224, cv::Scalar(220, 30, 30), cv::Scalar(250, 250, 250));
+  const Eigen::RowVector2d c = truth.colwise().mean();
+  const double angle = 3.0 * M_PI / 180.0;
+  Eigen::Matrix2d rotation;
+  rotation << std::cos(angle), -std::sin(angle), std::sin(angle), std::cos(angle);
+  const PixelPoints initial =
+      ((truth.rowwise() - c) * rotation.transpose()).rowwise() + (c + Eigen::RowVector2d(2.4, 1.8));
+  RopeRefinerOptions points_only;
+  points_only.rigid_iterations = 0;
+  RopeRefinerOptions rigid_only;
+  rigid_only.max_iterations = 1;
+  const PixelPoints after_points = RopeRefiner(points_only).refine(image, initial).points;
+  const RopeRefinerResult rigid = RopeRefiner(rigid_only).refine(image, initial);
+  const PixelPoints both = RopeRefiner().refine(image, initial).points;
+  std::cerr << "initially " << meanError(initial, truth) << " px; points only "
+            << meanError(after_points, truth) << ", rigid stage " << meanError(rigid.points, truth)
+            << " (" << rigid.rigid_iterations << " steps), both " << meanError(both, truth) << "\n";
+  EXPECT_GT(meanError(initial, truth), 3.0);
+  EXPECT_LT(meanError(rigid.points, truth), 0.5);
+  EXPECT_LT(meanError(rigid.points, truth), 0.5 * meanError(after_points, truth));
+  EXPECT_LT(meanError(both, truth), 1.0);
+  // Both stages' losses are reported, the rigid stage's first (12 evaluations, then the one of
+  // the single point iteration).
+  EXPECT_EQ(rigid.rigid_iterations, 12);
+  EXPECT_EQ(static_cast<int>(rigid.loss.size()), 13);
+}
+
 TEST(RopeRefinerTest, HoldsAnOccludedStretchWhereItWas) {
   const PixelPoints truth = wavyRope(224);
   cv::Mat image = drawRope(truth, 224, cv::Scalar(220, 30, 30), cv::Scalar(250, 250, 250));

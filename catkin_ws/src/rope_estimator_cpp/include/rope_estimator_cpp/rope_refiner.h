@@ -1,7 +1,17 @@
-// Real-time refinement of a rope state against one image: Adam on the 65 points (pixels), the
-// image loss (EM re-run every iteration, its P_new the fixed target of that step) plus the chain
-// regulariser. The step shrinks whenever the loss rises; it stops at max_iterations, when the step
-// is below min_step_px, or when the loss has stopped improving (tolerance over patience).
+// Real-time refinement of a rope state against one image, in two stages:
+//  1. rigid pre-alignment (rigid_iterations): the whole chain moved and turned about its
+//     centroid, three parameters (translation in pixels, and the turn as the arc it makes at the
+//     chain's radius of gyration, in pixels). The image decides across the rope but barely along
+//     it, so per-point steps leave a shift along the rope; a rigid motion of a curved rope is
+//     pinned by every bend. The regulariser does not change under it. Steps go along the
+//     normalised gradient of the best parameters so far: after an improvement the step grows by
+//     rigid_step_growth, after a rise it is multiplied by step_decay from the best point; it
+//     stops below min_step_px.
+//  2. per point: Adam with the step shrunk whenever the loss rises and the lowest-loss state
+//     kept, on the 65 points (pixels), the image loss (EM re-run every iteration, its
+//     P_new the fixed target of that step) plus the chain regulariser; it stops at
+//     max_iterations, when the step is below min_step_px, or when the loss has stopped improving
+//     (tolerance over patience).
 #pragma once
 
 #include <vector>
@@ -13,8 +23,19 @@
 
 namespace rope_estimator_cpp {
 
+/// The image loss as the refiner uses it: a band of 4 sigma (P < 1e-7 beyond it), half the
+/// pixels of the loss's default 8 sigma for the same gradient.
+inline ImageLossOptions refinerLossOptions() {
+  ImageLossOptions options;
+  options.radius_sigmas = 4.0;
+  return options;
+}
+
 struct RopeRefinerOptions {
-  ImageLossOptions loss;
+  ImageLossOptions loss = refinerLossOptions();
+  int rigid_iterations = 12;      ///< stage 1 loss evaluations at most (0: no stage 1)
+  double rigid_step_px = 1.0;     ///< stage 1's first step, pixels (translation and arc)
+  double rigid_step_growth = 1.5; ///< stage 1's step grows by this after each improvement
   ChainRegularizerOptions regularizer;
   int max_iterations = 40;
   double step_px = 0.5;          ///< Adam's first step size, pixels
@@ -31,7 +52,8 @@ struct RopeRefinerResult {
   PixelPoints points;                ///< refined, pixels
   std::vector<double> loss;          ///< image loss + regulariser, per iteration (before the step)
   std::vector<double> image_loss;    ///< image loss alone, per iteration
-  int iterations = 0;
+  int rigid_iterations = 0;          ///< stage 1 steps taken (its losses lead `loss`)
+  int iterations = 0;                ///< stage 2 steps taken
   Eigen::VectorXd confidence;        ///< per point in [0, 1]: mean P_new under its segments
 };
 

@@ -34,11 +34,15 @@ class RefinerNode {
     options.loss.kind = loss == "gmm" ? LossKind::kGmm : LossKind::kL2;
     pnh.param("sigma_px", options.loss.sigma_px, options.loss.sigma_px);
     pnh.param("iterations", options.max_iterations, options.max_iterations);
+    pnh.param("rigid_iterations", options.rigid_iterations, options.rigid_iterations);
+    if (options.max_iterations < 1 || options.rigid_iterations < 0)
+      throw std::invalid_argument("~iterations must be >= 1 and ~rigid_iterations >= 0");
     pnh.param("clip_occlusion", options.loss.clip_occlusion, options.loss.clip_occlusion);
     pnh.param("match_tolerance_s", match_tolerance_s_, 1.0);
-    ROS_INFO("~loss = %s, ~sigma_px = %g, ~iterations = %d, ~clip_occlusion = %d, ~match_tolerance_s = %g",
-             loss.c_str(), options.loss.sigma_px, options.max_iterations, options.loss.clip_occlusion,
-             match_tolerance_s_);
+    ROS_INFO("~loss = %s, ~sigma_px = %g, ~iterations = %d, ~rigid_iterations = %d, ~clip_occlusion = %d, "
+             "~match_tolerance_s = %g",
+             loss.c_str(), options.loss.sigma_px, options.max_iterations, options.rigid_iterations,
+             options.loss.clip_occlusion, match_tolerance_s_);
     refiner_ = std::make_unique<RopeRefiner>(options);
     state_pub_ = nh.advertise<rope_msgs::RopeState>("rope/state", 5);
     markers_pub_ = nh.advertise<visualization_msgs::MarkerArray>("rope/markers", 2);

@@ -1,6 +1,7 @@
 // refine_image: refines a rope estimate against one image file with the self-supervised loss.
 //   rosrun rope_estimator_cpp refine_image --image IMG --init INIT.json --out OUT.json
-//       [--loss gmm|l2] [--iterations N] [--sigma PX] [--no-clip] [--fixed-iterations]
+//       [--loss gmm|l2] [--iterations N] [--rigid-iterations N] [--step PX] [--sigma PX]
+//       [--no-clip] [--fixed-iterations]
 // INIT.json: {"points_px": [[x, y], ...]}, two or more ordered points in the image's pixels,
 // resampled to 65 points along their polyline. OUT.json: {"points_px": 65 points, "loss": [per
 // iteration], "image_loss": [...], "iterations": n, "wall_ms": ..., "confidence": [65]}.
@@ -41,6 +42,8 @@ int main(int argc, char** argv) {
       else if (arg == "--out") out_path = value();
       else if (arg == "--loss") loss = value();
       else if (arg == "--iterations") options.max_iterations = std::stoi(value());
+      else if (arg == "--rigid-iterations") options.rigid_iterations = std::stoi(value());
+      else if (arg == "--step") options.step_px = std::stod(value());
       else if (arg == "--sigma") options.loss.sigma_px = std::stod(value());
       else if (arg == "--no-clip") options.loss.clip_occlusion = false;
       else if (arg == "--fixed-iterations") {  // exactly --iterations, no early stop (timing)
@@ -54,11 +57,14 @@ int main(int argc, char** argv) {
       throw std::invalid_argument("--image, --init and --out are required");
     if (loss != "gmm" && loss != "l2") throw std::invalid_argument("--loss is '" + loss + "', expected gmm or l2");
     if (options.max_iterations < 1) throw std::invalid_argument("--iterations must be at least 1");
+    if (options.rigid_iterations < 0) throw std::invalid_argument("--rigid-iterations must be at least 0");
+    if (!(options.step_px > 0)) throw std::invalid_argument("--step must be positive");
     if (!(options.loss.sigma_px > 0)) throw std::invalid_argument("--sigma must be positive");
   } catch (const std::exception& error) {
     return fail(std::string(error.what()) +
                     "\nusage: refine_image --image IMG --init INIT.json --out OUT.json [--loss gmm|l2] "
-                    "[--iterations N] [--sigma PX] [--no-clip] [--fixed-iterations]",
+                    "[--iterations N] [--rigid-iterations N] [--step PX] [--sigma PX] [--no-clip] "
+                    "[--fixed-iterations]",
                 2);
   }
   options.loss.kind = loss == "gmm" ? rope_estimator_cpp::LossKind::kGmm : rope_estimator_cpp::LossKind::kL2;
@@ -102,6 +108,7 @@ int main(int argc, char** argv) {
     out["loss"] = result.loss;
     out["image_loss"] = result.image_loss;
     out["iterations"] = result.iterations;
+    out["rigid_iterations"] = result.rigid_iterations;
     out["wall_ms"] = wall_ms;
     out["confidence"] = std::vector<double>(result.confidence.data(), result.confidence.data() + result.confidence.size());
     out["image_size"] = {rgb.cols, rgb.rows};

@@ -1,6 +1,7 @@
-"""Rope state refinement in torch: the twin of rope_estimator_cpp's RopeRefiner (same loss, same
-chain regulariser, same Adam with the step halved whenever the loss rises), used to measure the
-C++ refiner against (bench_refine) and by tools that stay in Python."""
+"""Rope state refinement in torch: the twin of rope_estimator_cpp's RopeRefiner (the same two
+stages: a rigid pre-alignment of the whole chain along its normalised gradient, then Adam on the
+points with the step halved whenever the loss rises; the same loss, band and chain regulariser),
+used to measure the C++ refiner against (bench_refine) and by tools that stay in Python."""
 
 from __future__ import annotations
 
@@ -12,9 +13,17 @@ import torch
 from rope_learning.image_loss import ImageLossOptions, image_loss
 
 
+def refiner_loss_options(**overrides) -> ImageLossOptions:
+    """The image loss as the refiner uses it: a band of 4 sigma (P < 1e-7 beyond it)."""
+    return ImageLossOptions(**{"radius_sigmas": 4.0, **overrides})
+
+
 @dataclass(frozen=True)
 class RefinerOptions:
-    loss: ImageLossOptions = field(default_factory=ImageLossOptions)
+    loss: ImageLossOptions = field(default_factory=refiner_loss_options)
+    rigid_iterations: int = 12
+    rigid_step_px: float = 1.0
+    rigid_step_growth: float = 1.5
     length_weight: float = 200.0
     bending_weight: float = 200.0
     max_bend_rad: float = 1.0
@@ -40,21 +49,72 @@ def chain_regularizer(points: torch.Tensor, options: RefinerOptions) -> torch.Te
     return r + options.bending_weight * (excess**2).sum(1)
 
 
+def _loss_and_gradient(images, x, options):
+    p = x.clone().requires_grad_(True)
+    total = image_loss(images, p[None], options.loss) + chain_regularizer(p[None], options)
+    total.sum().backward()
+    return total.item(), p.grad
+
+
+def rigid_align(images, initial, options, losses):
+    """Stage 1: the chain moved and turned about its centroid, q = (t_x, t_y, theta r_g) in
+    pixels, stepped along the best point's normalised gradient (grown by rigid_step_growth after
+    an improvement, cut by step_decay after a rise); appends every total loss to ``losses``."""
+    c = initial.mean(0)
+    centred = initial - c
+    r_g = max(1.0, centred.pow(2).sum(1).mean().sqrt().item())
+
+    def place(q):
+        theta = q[2] / r_g
+        rot = torch.tensor(
+            [[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]],
+            dtype=initial.dtype,
+        )
+        turned = centred @ rot.T
+        return turned + c + q[:2], turned
+
+    # Fixed iterations (timing): no cut and no early stop, as refine_image --fixed-iterations.
+    decay = 1.0 if options.fixed_iterations else options.step_decay
+    min_step = 0.0 if options.fixed_iterations else options.min_step_px
+    q = torch.zeros(3, dtype=initial.dtype)
+    best_q, best_grad = q.clone(), torch.zeros(3, dtype=initial.dtype)
+    step, best_loss = options.rigid_step_px, math.inf
+    for it in range(options.rigid_iterations):
+        x, turned = place(q)
+        loss, g = _loss_and_gradient(images, x, options)
+        losses.append(loss)
+        if loss < best_loss:
+            torque = (turned[:, 0] * g[:, 1] - turned[:, 1] * g[:, 0]).sum() / r_g
+            best_grad = torch.stack([g[:, 0].sum(), g[:, 1].sum(), torque])
+            best_loss, best_q = loss, q.clone()
+            if it > 0:
+                step *= options.rigid_step_growth
+        else:
+            step *= decay
+        norm = best_grad.norm().item()
+        if not norm > 0.0 or step < min_step:
+            break
+        q = best_q - step * best_grad / norm
+    return place(best_q)[0]
+
+
 def refine(image: torch.Tensor, initial: torch.Tensor, options: RefinerOptions | None = None):
-    """Refines one rope: image (H, W, 3), initial (N, 2) pixels. Returns (points, losses)."""
+    """Refines one rope: image (H, W, 3), initial (N, 2) pixels. Returns (points, losses), the
+    losses of both stages in order."""
     options = options or RefinerOptions()
     x = initial.detach().to(torch.float64).clone()
+    images = image[None]
+    losses: list[float] = []
+    if options.rigid_iterations > 0:
+        x = rigid_align(images, x, options, losses)
+    offset = len(losses)
     m = torch.zeros_like(x)
     v = torch.zeros_like(x)
     beta1, beta2, eps = 0.9, 0.999, 1e-8
     step = options.step_px
-    best, best_loss, losses = x.clone(), math.inf, []
-    images = image[None]
+    best, best_loss = x.clone(), math.inf
     for it in range(options.max_iterations):
-        p = x.clone().requires_grad_(True)
-        total = image_loss(images, p[None], options.loss) + chain_regularizer(p[None], options)
-        total.sum().backward()
-        loss = total.item()
+        loss, g = _loss_and_gradient(images, x, options)
         losses.append(loss)
         if loss < best_loss:
             best_loss, best = loss, x.clone()
@@ -63,12 +123,11 @@ def refine(image: torch.Tensor, initial: torch.Tensor, options: RefinerOptions |
         if not options.fixed_iterations:
             if step < options.min_step_px:
                 break
-            n = len(losses)
+            n = len(losses) - offset
             if n > max(options.min_iterations, options.patience):
-                before = losses[n - 1 - options.patience]
+                before = losses[offset + n - 1 - options.patience]
                 if before - best_loss < options.tolerance * max(1.0, abs(before)):
                     break
-        g = p.grad
         m = beta1 * m + (1 - beta1) * g
         v = beta2 * v + (1 - beta2) * g * g
         c1, c2 = 1 - beta1 ** (it + 1), 1 - beta2 ** (it + 1)
