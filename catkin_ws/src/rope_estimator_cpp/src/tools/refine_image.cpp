@@ -1,7 +1,7 @@
 // refine_image: refines a rope estimate against one image file with the self-supervised loss.
 //   rosrun rope_estimator_cpp refine_image --image IMG --init INIT.json --out OUT.json
-//       [--loss gmm|l2] [--iterations N] [--rigid-iterations N] [--step PX] [--sigma PX]
-//       [--no-clip] [--fixed-iterations]
+//       [--loss gmm|l2] [--iterations N] [--rigid-iterations N] [--step PX] [--em-iterations N]
+//       [--sigma PX] [--no-clip] [--fixed-iterations]
 // INIT.json: {"points_px": [[x, y], ...]}, two or more ordered points in the image's pixels,
 // resampled to 65 points along their polyline. OUT.json: {"points_px": 65 points, "loss": [per
 // iteration], "image_loss": [...], "iterations": n, "wall_ms": ..., "confidence": [65]}.
@@ -44,6 +44,9 @@ int main(int argc, char** argv) {
       else if (arg == "--iterations") options.max_iterations = std::stoi(value());
       else if (arg == "--rigid-iterations") options.rigid_iterations = std::stoi(value());
       else if (arg == "--step") options.step_px = std::stod(value());
+      else if (arg == "--em-iterations") options.loss.em_iterations = std::stoi(value());
+      else if (arg == "--bending-weight") options.regularizer.bending_weight = std::stod(value());
+      else if (arg == "--max-bend") options.regularizer.max_bend_rad = std::stod(value());
       else if (arg == "--sigma") options.loss.sigma_px = std::stod(value());
       else if (arg == "--no-clip") options.loss.clip_occlusion = false;
       else if (arg == "--fixed-iterations") {  // exactly --iterations, no early stop (timing)
@@ -59,12 +62,13 @@ int main(int argc, char** argv) {
     if (options.max_iterations < 1) throw std::invalid_argument("--iterations must be at least 1");
     if (options.rigid_iterations < 0) throw std::invalid_argument("--rigid-iterations must be at least 0");
     if (!(options.step_px > 0)) throw std::invalid_argument("--step must be positive");
+    if (options.loss.em_iterations < 0) throw std::invalid_argument("--em-iterations must be at least 0");
     if (!(options.loss.sigma_px > 0)) throw std::invalid_argument("--sigma must be positive");
   } catch (const std::exception& error) {
     return fail(std::string(error.what()) +
                     "\nusage: refine_image --image IMG --init INIT.json --out OUT.json [--loss gmm|l2] "
-                    "[--iterations N] [--rigid-iterations N] [--step PX] [--sigma PX] [--no-clip] "
-                    "[--fixed-iterations]",
+                    "[--iterations N] [--rigid-iterations N] [--step PX] [--em-iterations N] [--sigma PX] "
+                    "[--no-clip] [--fixed-iterations]",
                 2);
   }
   options.loss.kind = loss == "gmm" ? rope_estimator_cpp::LossKind::kGmm : rope_estimator_cpp::LossKind::kL2;
