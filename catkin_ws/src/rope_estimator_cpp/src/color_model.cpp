@@ -1,6 +1,7 @@
 #include "rope_estimator_cpp/color_model.h"
 
 #include <cmath>
+#include <utility>
 #include <stdexcept>
 #include <string>
 
@@ -31,6 +32,12 @@ void TwoClusterColorModel::fit(const Eigen::Matrix<double, 3, Eigen::Dynamic>& c
     inverse_[k] = c.covariance.inverse();
     log_normalizer_[k] = std::log(c.weight) - 0.5 * std::log((2.0 * M_PI * c.covariance).determinant());
   }
+}
+
+void TwoClusterColorModel::swapClusters() {
+  std::swap(clusters_[0], clusters_[1]);
+  std::swap(inverse_[0], inverse_[1]);
+  std::swap(log_normalizer_[0], log_normalizer_[1]);
 }
 
 double TwoClusterColorModel::ropeResponsibility(const Eigen::Vector3d& color) const {

@@ -49,6 +49,7 @@ ImageLossResult ImageLoss::evaluate(const cv::Mat& rgb, const PixelPoints& point
       weights[k] = model.ropeResponsibility(colors.col(k));
     model.fit(colors, weights);
   }
+  if (options_.rope_is_minority && model.rope().weight > model.background().weight) model.swapClusters();
   return evaluateRender(rgb32, points, render, model);
 }
 

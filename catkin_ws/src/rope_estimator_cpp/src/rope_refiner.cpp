@@ -3,11 +3,23 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 namespace rope_estimator_cpp {
 
+namespace {
+
+ImageLossOptions widened(ImageLossOptions options, double scale) {
+  if (!(scale > 0.0))
+    throw std::invalid_argument("rigid_sigma_scale is " + std::to_string(scale) + ", expected > 0");
+  options.sigma_px *= scale;
+  return options;
+}
+
+}  // namespace
+
 RopeRefiner::RopeRefiner(const RopeRefinerOptions& options)
-    : options_(options), loss_(options.loss) {}
+    : options_(options), loss_(options.loss), rigid_loss_(widened(options.loss, options.rigid_sigma_scale)) {}
 
 RopeRefinerResult RopeRefiner::refine(const cv::Mat& rgb, const PixelPoints& initial) const {
   if (initial.rows() < 2 || !initial.allFinite())
@@ -36,7 +48,7 @@ RopeRefinerResult RopeRefiner::refine(const cv::Mat& rgb, const PixelPoints& ini
     PixelPoints turned;
     for (int it = 0; it < options_.rigid_iterations; ++it) {
       x = place(q, &turned);
-      const ImageLossResult image = loss_.evaluate(rgb32, x);
+      const ImageLossResult image = rigid_loss_.evaluate(rgb32, x);
       result.loss.push_back(image.loss + fixed);
       result.image_loss.push_back(image.loss);
       ++result.rigid_iterations;

@@ -91,5 +91,32 @@ TEST(ImageLossTest, BadInputIsRejected) {
   EXPECT_THROW(loss.evaluate(cv::Mat(64, 64, CV_8UC3, kWhite), far), std::invalid_argument);
 }
 
+TEST(ImageLossTest, TheLighterClusterIsTheRope) {
+  // A thin rope and an estimate 5 px beside it: the render covers mostly table and EM comes out
+  // the wrong way round (the "rope" cluster white, 70 % of the band); with rope_is_minority the
+  // rope cluster is the lighter one, the rope's colour.
+  const PixelPoints truth = wavyRope(224);
+  const cv::Mat image = drawRope(truth, 224, kRed, kWhite, 2);
+  PixelPoints beside = truth;
+  beside.col(1).array() += 5.0;
+  ImageLossOptions options;
+  options.radius_sigmas = 4.0;
+  const ImageLossResult result = ImageLoss(options).evaluate(image, beside);
+  EXPECT_LT(result.model.rope().weight, result.model.background().weight);
+  EXPECT_GT(result.model.rope().mean.x() - result.model.rope().mean.y(), 0.3);  // red, not white
+  options.rope_is_minority = false;
+  const ImageLossResult raw = ImageLoss(options).evaluate(image, beside);
+  std::cerr << "without the rule: rope cluster weight " << raw.model.rope().weight << ", mean "
+            << raw.model.rope().mean.transpose() << "\n";
+  ASSERT_GT(raw.model.rope().weight, raw.model.background().weight);  // flipped without the rule
+  EXPECT_NEAR(result.model.rope().weight, raw.model.background().weight, 1e-12);
+  // Set right, the truth scores better than the estimate beside the rope.
+  const double truth_loss = ImageLoss(options).evaluate(image, truth).loss;
+  options.rope_is_minority = true;
+  EXPECT_LT(ImageLoss(options).evaluate(image, truth).loss, result.loss);
+  std::cerr << "loss beside the rope " << raw.loss << " (flipped), " << result.loss
+            << " (set right); on the rope " << truth_loss << "\n";
+}
+
 }  // namespace
 }  // namespace rope_estimator_cpp

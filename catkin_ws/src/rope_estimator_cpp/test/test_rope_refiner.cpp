@@ -52,7 +52,8 @@ TEST(RopeRefinerTest, PullsAnOffsetEstimateOntoTheRope) {
   EXPECT_LT(meanError(result.points, truth), 0.75 * meanError(initial, truth));
   EXPECT_LT((result.points.row(0) - truth.row(0)).norm(), 2.0);
   EXPECT_LT((result.points.row(64) - truth.row(64)).norm(), 2.0);
-  EXPECT_LT(result.loss.back(), result.loss.front());
+  // The point stage lowered its loss (the rigid stage's losses, first, use a wider render).
+  EXPECT_LT(result.loss.back(), result.loss[result.rigid_iterations]);
   ASSERT_EQ(result.confidence.size(), 65);
   EXPECT_GT(result.confidence.mean(), 0.5);
 }

@@ -28,6 +28,9 @@ class TwoClusterColorModel {
   /// E step: alpha_1 N(x | rope) / sum_k alpha_k N(x | k), for an RGB colour in [0, 1].
   double ropeResponsibility(const Eigen::Vector3d& color) const;
 
+  /// Exchanges the rope and background clusters (their responsibilities become 1 - P_new).
+  void swapClusters();
+
   const ColorGaussian& rope() const { return clusters_[0]; }
   const ColorGaussian& background() const { return clusters_[1]; }
 

@@ -20,7 +20,10 @@
 // start from the render's memberships (w_1 = P) and are refined by `em_iterations` rounds of EM on
 // the band's colours (E step, then M step with the responsibilities), so that a render a few
 // pixels off the rope, whose P covers mostly background, still yields a rope cluster and a
-// background cluster rather than two blends. P_new of the last E step is the fixed target.
+// background cluster rather than two blends. Such a fit can come out the wrong way round (the
+// "rope" cluster the background's colour); with rope_is_minority the cluster with the smaller
+// weight is taken as the rope after EM (in a band of 4-8 sigma around a rope about 2 sigma wide
+// the rope covers a quarter of the pixels or less). P_new of the last E step is the fixed target.
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -38,6 +41,7 @@ struct ImageLossOptions {
   double radius_sigmas = 8.0;   ///< band half-width, sigmas
   bool clip_occlusion = true;
   int em_iterations = 3;        ///< EM rounds after the M step from the render
+  bool rope_is_minority = true; ///< after EM, the lighter cluster is the rope
 };
 
 struct ImageLossResult {

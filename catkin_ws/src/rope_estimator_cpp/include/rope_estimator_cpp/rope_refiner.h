@@ -3,7 +3,8 @@
 //     centroid, three parameters (translation in pixels, and the turn as the arc it makes at the
 //     chain's radius of gyration, in pixels). The image decides across the rope but barely along
 //     it, so per-point steps leave a shift along the rope; a rigid motion of a curved rope is
-//     pinned by every bend. The regulariser does not change under it. Steps go along the
+//     pinned by every bend. The regulariser does not change under it. It renders the rope
+//     rigid_sigma_scale times wider, so that a rope a few pixels away still pulls. Steps go along the
 //     normalised gradient of the best parameters so far: after an improvement the step grows by
 //     rigid_step_growth, after a rise it is multiplied by step_decay from the best point; it
 //     stops below min_step_px.
@@ -36,6 +37,7 @@ struct RopeRefinerOptions {
   int rigid_iterations = 12;      ///< stage 1 loss evaluations at most (0: no stage 1)
   double rigid_step_px = 1.0;     ///< stage 1's first step, pixels (translation and arc)
   double rigid_step_growth = 1.5; ///< stage 1's step grows by this after each improvement
+  double rigid_sigma_scale = 1.5; ///< stage 1 renders with this times loss.sigma_px (reach)
   ChainRegularizerOptions regularizer;
   int max_iterations = 40;
   double step_px = 0.5;          ///< Adam's first step size, pixels
@@ -52,7 +54,7 @@ struct RopeRefinerResult {
   PixelPoints points;                ///< refined, pixels
   std::vector<double> loss;          ///< image loss + regulariser, per iteration (before the step)
   std::vector<double> image_loss;    ///< image loss alone, per iteration
-  int rigid_iterations = 0;          ///< stage 1 steps taken (its losses lead `loss`)
+  int rigid_iterations = 0;          ///< stage 1 steps taken (its losses, with the wider render, lead `loss`)
   int iterations = 0;                ///< stage 2 steps taken
   Eigen::VectorXd confidence;        ///< per point in [0, 1]: mean P_new under its segments
 };
@@ -69,6 +71,7 @@ class RopeRefiner {
  private:
   RopeRefinerOptions options_;
   ImageLoss loss_;
+  ImageLoss rigid_loss_;  ///< loss_ with sigma_px * rigid_sigma_scale
 };
 
 }  // namespace rope_estimator_cpp

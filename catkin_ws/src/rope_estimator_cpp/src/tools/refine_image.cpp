@@ -1,7 +1,8 @@
 // refine_image: refines a rope estimate against one image file with the self-supervised loss.
 //   rosrun rope_estimator_cpp refine_image --image IMG --init INIT.json --out OUT.json
-//       [--loss gmm|l2] [--iterations N] [--rigid-iterations N] [--step PX] [--em-iterations N]
-//       [--sigma PX] [--no-clip] [--fixed-iterations]
+//       [--loss gmm|l2] [--iterations N] [--rigid-iterations N] [--rigid-sigma-scale S]
+//       [--step PX] [--em-iterations N] [--bending-weight W] [--max-bend RAD] [--sigma PX]
+//       [--no-clip] [--fixed-iterations]
 // INIT.json: {"points_px": [[x, y], ...]}, two or more ordered points in the image's pixels,
 // resampled to 65 points along their polyline. OUT.json: {"points_px": 65 points, "loss": [per
 // iteration], "image_loss": [...], "iterations": n, "wall_ms": ..., "confidence": [65]}.
@@ -44,6 +45,7 @@ int main(int argc, char** argv) {
       else if (arg == "--iterations") options.max_iterations = std::stoi(value());
       else if (arg == "--rigid-iterations") options.rigid_iterations = std::stoi(value());
       else if (arg == "--step") options.step_px = std::stod(value());
+      else if (arg == "--rigid-sigma-scale") options.rigid_sigma_scale = std::stod(value());
       else if (arg == "--em-iterations") options.loss.em_iterations = std::stoi(value());
       else if (arg == "--bending-weight") options.regularizer.bending_weight = std::stod(value());
       else if (arg == "--max-bend") options.regularizer.max_bend_rad = std::stod(value());
@@ -67,8 +69,9 @@ int main(int argc, char** argv) {
   } catch (const std::exception& error) {
     return fail(std::string(error.what()) +
                     "\nusage: refine_image --image IMG --init INIT.json --out OUT.json [--loss gmm|l2] "
-                    "[--iterations N] [--rigid-iterations N] [--step PX] [--em-iterations N] [--sigma PX] "
-                    "[--no-clip] [--fixed-iterations]",
+                    "[--iterations N] [--rigid-iterations N] [--rigid-sigma-scale S] [--step PX] "
+                    "[--em-iterations N] [--bending-weight W] [--max-bend RAD] [--sigma PX] [--no-clip] "
+                    "[--fixed-iterations]",
                 2);
   }
   options.loss.kind = loss == "gmm" ? rope_estimator_cpp::LossKind::kGmm : rope_estimator_cpp::LossKind::kL2;

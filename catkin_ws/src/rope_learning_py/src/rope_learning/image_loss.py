@@ -35,6 +35,7 @@ class ImageLossOptions:
     radius_sigmas: float = 8.0
     clip_occlusion: bool = True
     em_iterations: int = 3
+    rope_is_minority: bool = True  # after EM, the lighter cluster is the rope
 
     def __post_init__(self) -> None:
         if self.kind not in ("gmm", "l2"):
@@ -95,9 +96,10 @@ def _log_density(colors, weight, mean, cov):
     return log_norm.unsqueeze(1) - 0.5 * maha
 
 
-def color_responsibility(colors, p, mask, em_iterations):
+def color_responsibility(colors, p, mask, em_iterations, rope_is_minority=True):
     """M step from the render, EM rounds, final E step. Returns (P_new, rope mean, bg mean),
-    all without gradient. colors (B, M, 3), p and mask (B, M)."""
+    all without gradient. colors (B, M, 3), p and mask (B, M). With ``rope_is_minority`` the
+    lighter cluster of each image is taken as the rope after EM."""
     with torch.no_grad():
         w = p
         for round_ in range(em_iterations + 1):
@@ -108,8 +110,21 @@ def color_responsibility(colors, p, mask, em_iterations):
             responsibility = torch.sigmoid(l1 - l2)
             if round_ < em_iterations:
                 w = responsibility
+        if rope_is_minority:
+            flip = rope[0] > background[0]  # (B,)
+            if bool(flip.any()):
+                rope, background = (
+                    tuple(_pick(flip, b, r) for r, b in zip(rope, background, strict=True)),
+                    tuple(_pick(flip, r, b) for r, b in zip(rope, background, strict=True)),
+                )
+                responsibility = torch.where(flip[:, None], 1.0 - responsibility, responsibility)
     color_responsibility.last_models = (rope, background)
     return responsibility, rope[1], background[1]
+
+
+def _pick(flip, if_flipped, otherwise):
+    """Per image (first dimension), one of two tensors of the same shape."""
+    return torch.where(flip.view(-1, *([1] * (otherwise.dim() - 1))), if_flipped, otherwise)
 
 
 def _apply_models(colors, models):
@@ -127,7 +142,7 @@ def _pixel_loss(p, colors, mask, options: ImageLossOptions, models=None):
     ``models``: fixed colour models (a list from ``fit_models``) instead of fitting to this p."""
     if models is None:
         p_new, mu_rope, mu_background = color_responsibility(
-            colors, p.detach(), mask, options.em_iterations
+            colors, p.detach(), mask, options.em_iterations, options.rope_is_minority
         )
     else:
         p_new, mu_rope, mu_background = _apply_models(colors, models)

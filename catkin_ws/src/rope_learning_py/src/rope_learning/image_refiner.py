@@ -5,6 +5,7 @@ used to measure the C++ refiner against (bench_refine) and by tools that stay in
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -24,6 +25,7 @@ class RefinerOptions:
     rigid_iterations: int = 12
     rigid_step_px: float = 1.0
     rigid_step_growth: float = 1.5
+    rigid_sigma_scale: float = 1.5
     length_weight: float = 200.0
     bending_weight: float = 200.0
     max_bend_rad: float = 1.0
@@ -49,9 +51,10 @@ def chain_regularizer(points: torch.Tensor, options: RefinerOptions) -> torch.Te
     return r + options.bending_weight * (excess**2).sum(1)
 
 
-def _loss_and_gradient(images, x, options):
+def _loss_and_gradient(images, x, options, loss_options=None):
     p = x.clone().requires_grad_(True)
-    total = image_loss(images, p[None], options.loss) + chain_regularizer(p[None], options)
+    loss_options = loss_options or options.loss
+    total = image_loss(images, p[None], loss_options) + chain_regularizer(p[None], options)
     total.sum().backward()
     return total.item(), p.grad
 
@@ -59,7 +62,11 @@ def _loss_and_gradient(images, x, options):
 def rigid_align(images, initial, options, losses):
     """Stage 1: the chain moved and turned about its centroid, q = (t_x, t_y, theta r_g) in
     pixels, stepped along the best point's normalised gradient (grown by rigid_step_growth after
-    an improvement, cut by step_decay after a rise); appends every total loss to ``losses``."""
+    an improvement, cut by step_decay after a rise), rendered rigid_sigma_scale times wider;
+    appends every total loss to ``losses``."""
+    wide = dataclasses.replace(
+        options.loss, sigma_px=options.loss.sigma_px * options.rigid_sigma_scale
+    )
     c = initial.mean(0)
     centred = initial - c
     r_g = max(1.0, centred.pow(2).sum(1).mean().sqrt().item())
@@ -81,7 +88,7 @@ def rigid_align(images, initial, options, losses):
     step, best_loss = options.rigid_step_px, math.inf
     for it in range(options.rigid_iterations):
         x, turned = place(q)
-        loss, g = _loss_and_gradient(images, x, options)
+        loss, g = _loss_and_gradient(images, x, options, wide)
         losses.append(loss)
         if loss < best_loss:
             torque = (turned[:, 0] * g[:, 1] - turned[:, 1] * g[:, 0]).sum() / r_g
