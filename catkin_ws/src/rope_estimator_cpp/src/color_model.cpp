@@ -14,20 +14,30 @@ void TwoClusterColorModel::fit(const Eigen::Matrix<double, 3, Eigen::Dynamic>& c
   if (colors.cols() != rope_weight.size())
     throw std::invalid_argument("colour model: " + std::to_string(colors.cols()) + " colours but " +
                                 std::to_string(rope_weight.size()) + " weights");
+  // One pass: per cluster the weight, the weighted sum and the weighted sum of outer products;
+  // then Sigma = E_w[x x^T] - mu mu^T (colours lie in [0, 1], so this loses nothing that matters
+  // next to the covariance floor).
+  double mass[2] = {0.0, 0.0};
+  Eigen::Vector3d sum[2] = {Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
+  Eigen::Matrix3d outer[2] = {Eigen::Matrix3d::Zero(), Eigen::Matrix3d::Zero()};
+  for (Eigen::Index i = 0; i < colors.cols(); ++i) {
+    const Eigen::Vector3d x = colors.col(i);
+    const double w[2] = {rope_weight[i], 1.0 - rope_weight[i]};
+    for (int k = 0; k < 2; ++k) {
+      mass[k] += w[k];
+      sum[k] += w[k] * x;
+      outer[k].noalias() += (w[k] * x) * x.transpose();
+    }
+  }
   const double total = static_cast<double>(colors.cols());
   for (int k = 0; k < 2; ++k) {
-    const Eigen::VectorXd w = k == 0 ? rope_weight : (1.0 - rope_weight.array()).matrix();
-    const double mass = w.sum();
-    if (!(mass > 1e-9))
+    if (!(mass[k] > 1e-9))
       throw std::invalid_argument(std::string("colour model: the ") + (k == 0 ? "rope" : "background") +
                                   " cluster has no weight (is the rope inside the image?)");
     ColorGaussian& c = clusters_[k];
-    c.weight = mass / total;
-    c.mean = colors * w / mass;
-    const Eigen::Matrix<double, 3, Eigen::Dynamic> centred = colors.colwise() - c.mean;
-    const Eigen::Matrix<double, 3, Eigen::Dynamic> weighted =
-        (centred.array().rowwise() * w.transpose().array()).matrix();
-    c.covariance = (weighted * centred.transpose()) / mass;
+    c.weight = mass[k] / total;
+    c.mean = sum[k] / mass[k];
+    c.covariance = outer[k] / mass[k] - c.mean * c.mean.transpose();
     c.covariance.diagonal().array() += kCovarianceFloor;
     inverse_[k] = c.covariance.inverse();
     log_normalizer_[k] = std::log(c.weight) - 0.5 * std::log((2.0 * M_PI * c.covariance).determinant());
