@@ -67,3 +67,52 @@ def test_bad_input_exits_non_zero_with_the_reason(tmp_path):
     result = run("--image", tmp_path / "rope.png", "--loss", "l1", "--init", tmp_path / "init.json",
                  "--out", tmp_path / "o.json")
     assert result.returncode == 2 and "--loss is 'l1'" in result.stderr
+
+
+def test_eval_refine_on_generated_renders():
+    """eval_refine end to end on 3 real generate_dataset renders: one JSON line, the refined
+    states closer to the truth than their 1-2 cm starts, and --rigid-iterations 0 passed on."""
+    command = ["rosrun", "rope_estimator_cpp", "eval_refine", "--frames", "3", "--json"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result["frames"] == 3 and result["domain"] == "plain"
+    assert 0.01 <= result["deviation_before_m"] <= 0.02
+    assert result["deviation_after_m"] < 0.5 * result["deviation_before_m"]
+    flat = subprocess.run([*command, "--rigid-iterations", "0"], capture_output=True, text=True,
+                          timeout=300)
+    assert flat.returncode == 0, flat.stderr
+    # Without the rigid stage the shift along the rope stays (seeded frames: the same each run).
+    without = json.loads(flat.stdout.strip().splitlines()[-1])
+    assert without["deviation_after_m"] > 2 * result["deviation_after_m"]
+
+
+def test_eval_refine_photos_on_a_masked_photo(tmp_path):
+    """eval_refine_photos on a folder of one photo and its mask: the init from the mask's
+    skeleton, refined onto the rope (precision up), per_photo.csv and an overlay written; a
+    folder without images exits 1 with the reason."""
+    s = np.linspace(0, 1, 400)
+    truth = np.stack([400 * (0.1 + 0.8 * s), 300 * (0.5 + 0.25 * np.sin(2 * np.pi * s))], 1)
+    image = np.full((300, 400, 3), 20, np.uint8)
+    cv2.polylines(image, [np.round(truth * 16).astype(np.int32)], False, (60, 60, 230), 9,
+                  cv2.LINE_AA, 4)
+    mask = np.zeros((300, 400), np.uint8)
+    cv2.polylines(mask, [np.round(truth).astype(np.int32)], False, 255, 9)
+    (tmp_path / "data" / "images").mkdir(parents=True)
+    (tmp_path / "data" / "masks").mkdir()
+    cv2.imwrite(str(tmp_path / "data" / "images" / "img0.jpg"), image)
+    cv2.imwrite(str(tmp_path / "data" / "masks" / "img0.png"), mask)
+    command = ["rosrun", "rope_estimator_cpp", "eval_refine_photos", "--data",
+               str(tmp_path / "data"), "--points", "4", "--json", "--out", str(tmp_path / "out")]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result["photos"] == 1
+    assert result["precision_after"] >= result["precision_before"]
+    assert result["precision_after"] > 0.9 and result["coverage_after"] > 0.8
+    assert (tmp_path / "out" / "per_photo.csv").read_text().count("\n") == 2
+    assert (tmp_path / "out" / "overlay_img0_gmm.png").exists()
+    (tmp_path / "empty").mkdir()
+    empty = subprocess.run(["rosrun", "rope_estimator_cpp", "eval_refine_photos", "--data",
+                            str(tmp_path / "empty")], capture_output=True, text=True, timeout=60)
+    assert empty.returncode == 1 and "no images/img*.jpg" in empty.stderr
