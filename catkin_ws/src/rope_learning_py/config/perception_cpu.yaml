@@ -4,7 +4,7 @@ model:
   kind: coarse_to_fine
   preset: cpu
 training:
-  epochs: 16
+  epochs: 26
   batch_size: 32
   learning_rate: 0.001
   validation_shards: 1
