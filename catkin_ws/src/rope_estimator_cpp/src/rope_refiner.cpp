@@ -21,6 +21,49 @@ ImageLossOptions widened(ImageLossOptions options, double scale) {
 RopeRefiner::RopeRefiner(const RopeRefinerOptions& options)
     : options_(options), loss_(options.loss), rigid_loss_(widened(options.loss, options.rigid_sigma_scale)) {}
 
+PixelPoints RopeRefiner::rigidAlign(const cv::Mat& rgb32, const PixelPoints& initial,
+                                    const ChainRegularizer& regularizer,
+                                    RopeRefinerResult* result) const {
+  // x = R(theta) (initial - c) + c + t, parameters q = (t_x, t_y, a = theta r_g), pixels.
+  const Eigen::RowVector2d c = initial.colwise().mean();
+  const PixelPoints centred = initial.rowwise() - c;
+  const double r_g = std::max(1.0, std::sqrt(centred.rowwise().squaredNorm().mean()));
+  PixelPoints unused = PixelPoints::Zero(initial.rows(), 2);
+  const double fixed = regularizer.evaluate(initial, &unused);  // a rigid motion keeps it
+  auto place = [&](const Eigen::Vector3d& q, PixelPoints* turned) {
+    const double theta = q[2] / r_g, ct = std::cos(theta), st = std::sin(theta);
+    turned->resize(initial.rows(), 2);
+    turned->col(0) = ct * centred.col(0) - st * centred.col(1);
+    turned->col(1) = st * centred.col(0) + ct * centred.col(1);
+    return PixelPoints((turned->rowwise() + c).rowwise() + Eigen::RowVector2d(q[0], q[1]));
+  };
+  Eigen::Vector3d q = Eigen::Vector3d::Zero(), best_q = q, best_grad = q;
+  double step = options_.rigid_step_px, best_loss = INFINITY;
+  PixelPoints turned;
+  for (int it = 0; it < options_.rigid_iterations; ++it) {
+    const PixelPoints x = place(q, &turned);
+    const ImageLossResult image = rigid_loss_.evaluate(rgb32, x);
+    result->loss.push_back(image.loss + fixed);
+    result->image_loss.push_back(image.loss);
+    ++result->rigid_iterations;
+    if (image.loss < best_loss) {
+      // dL/dt = sum of the point gradients; dL/dtheta = sum of turned_i x g_i; dL/da = / r_g.
+      const PixelPoints& g = image.gradient;
+      best_grad << g.col(0).sum(), g.col(1).sum(),
+          (turned.col(0).cwiseProduct(g.col(1)) - turned.col(1).cwiseProduct(g.col(0))).sum() / r_g;
+      best_loss = image.loss;
+      best_q = q;
+      if (it > 0) step *= options_.rigid_step_growth;
+    } else {
+      step *= options_.step_decay;  // back to the best and a shorter step along its gradient
+    }
+    const double norm = best_grad.norm();
+    if (!(norm > 0.0) || step < options_.min_step_px) break;
+    q = best_q - step * best_grad / norm;
+  }
+  return place(best_q, &turned);
+}
+
 RopeRefinerResult RopeRefiner::refine(const cv::Mat& rgb, const PixelPoints& initial) const {
   if (initial.rows() < 2 || !initial.allFinite())
     throw std::invalid_argument("initial rope needs at least 2 finite points");
@@ -28,47 +71,8 @@ RopeRefinerResult RopeRefiner::refine(const cv::Mat& rgb, const PixelPoints& ini
   const ChainRegularizer regularizer(options_.regularizer);
   RopeRefinerResult result;
   constexpr double kBeta1 = 0.9, kBeta2 = 0.999, kEpsilon = 1e-8;
-  PixelPoints x = initial;
-  if (options_.rigid_iterations > 0) {
-    // Stage 1: x = R(theta) (x0 - c) + c + t, parameters q = (t_x, t_y, a = theta r_g), pixels.
-    const Eigen::RowVector2d c = initial.colwise().mean();
-    const PixelPoints centred = initial.rowwise() - c;
-    const double r_g = std::max(1.0, std::sqrt(centred.rowwise().squaredNorm().mean()));
-    PixelPoints unused = PixelPoints::Zero(initial.rows(), 2);
-    const double fixed = regularizer.evaluate(initial, &unused);  // a rigid motion keeps it
-    auto place = [&](const Eigen::Vector3d& q, PixelPoints* turned) {
-      const double theta = q[2] / r_g, ct = std::cos(theta), st = std::sin(theta);
-      turned->resize(initial.rows(), 2);
-      turned->col(0) = ct * centred.col(0) - st * centred.col(1);
-      turned->col(1) = st * centred.col(0) + ct * centred.col(1);
-      return PixelPoints((turned->rowwise() + c).rowwise() + Eigen::RowVector2d(q[0], q[1]));
-    };
-    Eigen::Vector3d q = Eigen::Vector3d::Zero(), best_q = q, best_grad = q;
-    double step = options_.rigid_step_px, best_loss = INFINITY;
-    PixelPoints turned;
-    for (int it = 0; it < options_.rigid_iterations; ++it) {
-      x = place(q, &turned);
-      const ImageLossResult image = rigid_loss_.evaluate(rgb32, x);
-      result.loss.push_back(image.loss + fixed);
-      result.image_loss.push_back(image.loss);
-      ++result.rigid_iterations;
-      if (image.loss < best_loss) {
-        // dL/dt = sum of the point gradients; dL/dtheta = sum of turned_i x g_i; dL/da = / r_g.
-        const PixelPoints& g = image.gradient;
-        best_grad << g.col(0).sum(), g.col(1).sum(),
-            (turned.col(0).cwiseProduct(g.col(1)) - turned.col(1).cwiseProduct(g.col(0))).sum() / r_g;
-        best_loss = image.loss;
-        best_q = q;
-        if (it > 0) step *= options_.rigid_step_growth;
-      } else {
-        step *= options_.step_decay;  // back to the best and a shorter step along its gradient
-      }
-      const double norm = best_grad.norm();
-      if (!(norm > 0.0) || step < options_.min_step_px) break;
-      q = best_q - step * best_grad / norm;
-    }
-    x = place(best_q, &turned);
-  }
+  PixelPoints x =
+      options_.rigid_iterations > 0 ? rigidAlign(rgb32, initial, regularizer, &result) : initial;
   PixelPoints m = PixelPoints::Zero(x.rows(), 2), v = PixelPoints::Zero(x.rows(), 2);
   double step = options_.step_px;
   PixelPoints best = x;

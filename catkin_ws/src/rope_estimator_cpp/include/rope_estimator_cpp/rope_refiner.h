@@ -69,6 +69,10 @@ class RopeRefiner {
   RopeRefinerResult refine(const cv::Mat& rgb, const PixelPoints& initial) const;
 
  private:
+  /// Stage 1 from `initial`: the best rigid placement; appends its losses to `result`.
+  PixelPoints rigidAlign(const cv::Mat& rgb32, const PixelPoints& initial,
+                         const ChainRegularizer& regularizer, RopeRefinerResult* result) const;
+
   RopeRefinerOptions options_;
   ImageLoss loss_;
   ImageLoss rigid_loss_;  ///< loss_ with sigma_px * rigid_sigma_scale
