@@ -8,6 +8,7 @@ import subprocess
 
 import cv2
 import numpy as np
+import pytest
 import torch
 
 from rope_learning.image_loss import ImageLossOptions, image_loss
@@ -50,10 +51,12 @@ def test_torch_and_cpp_agree_on_the_shared_vectors(tmp_path):
         assert np.abs(ours - cpp_gradient).max() <= 1e-4 * np.abs(cpp_gradient).max(), case["image"]
 
 
-def test_the_refiners_agree_step_by_step(tmp_path):
+@pytest.mark.parametrize("model_refresh", [8, 3])
+def test_the_refiners_agree_step_by_step(tmp_path, model_refresh):
     """C++ refine_image and rope_learning.image_refiner: the same total loss (image loss plus chain
     regulariser) at every one of the rigid stage's 12 and the point stage's 5 fixed iterations,
-    on a shared case started 3 px off."""
+    on a shared case started 3 px off; the colour model refitted (and the best state scored
+    again) every 8 evaluations (the default: once in the rigid stage) or every 3 (both stages)."""
     from rope_learning.image_refiner import RefinerOptions, refine, refiner_loss_options
 
     case = json.loads(VECTORS.read_text())["cases"][1]  # GMM, no clipping
@@ -81,6 +84,8 @@ def test_the_refiners_agree_step_by_step(tmp_path):
             "--sigma",
             str(case["sigma_px"]),
             "--no-clip",
+            "--model-refresh",
+            str(model_refresh),
         ],
         check=True,
         timeout=60,
@@ -92,6 +97,7 @@ def test_the_refiners_agree_step_by_step(tmp_path):
         loss=refiner_loss_options(sigma_px=case["sigma_px"], clip_occlusion=False),
         max_iterations=5,
         fixed_iterations=True,
+        model_refresh=model_refresh,
     )
     _, torch_losses = refine(
         torch.from_numpy(image).to(torch.float64) / 255.0,

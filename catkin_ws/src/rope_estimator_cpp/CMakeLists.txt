@@ -30,8 +30,19 @@ add_library(${PROJECT_NAME}
   src/loss_cases.cpp
   src/rope_refiner.cpp
   src/rope_renderer.cpp
-  src/topdown_rectifier.cpp)
+  src/topdown_rectifier.cpp
+  src/vector_math.cpp)
 target_link_libraries(${PROJECT_NAME} ${OpenCV_LIBS} ${catkin_LIBRARIES})
+# glibc's SIMD maths (libmvec) for the per-pixel exp and log, where there is one (x86-64).
+find_library(MVEC_LIBRARY mvec)
+if(MVEC_LIBRARY AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  target_link_libraries(${PROJECT_NAME} ${MVEC_LIBRARY})
+  set_source_files_properties(src/vector_math.cpp PROPERTIES
+    COMPILE_DEFINITIONS ROPE_ESTIMATOR_LIBMVEC COMPILE_OPTIONS "-O3;-fno-math-errno")
+endif()
+# The renderer's inner loop is written without branches; without trapping maths GCC may compute
+# both sides of its selects and vectorise it (results unchanged: no reassociation).
+set_source_files_properties(src/rope_renderer.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
 
 foreach(tool image_loss_cases refine_image)
@@ -55,7 +66,7 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/rectify_node.test DEPENDENCIES rectify_node)
   add_rostest(test/refiner_node.test DEPENDENCIES refiner_node)
   foreach(name rope_renderer color_model image_loss chain_regularizer rope_refiner
-               topdown_rectifier)
+               topdown_rectifier vector_math)
     catkin_add_gtest(test_${name} test/test_${name}.cpp)
     target_link_libraries(test_${name} ${PROJECT_NAME} gtest_main)
   endforeach()

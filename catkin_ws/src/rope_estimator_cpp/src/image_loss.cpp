@@ -1,5 +1,7 @@
 #include "rope_estimator_cpp/image_loss.h"
 
+#include "rope_estimator_cpp/vector_math.h"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -30,9 +32,24 @@ cv::Mat toFloatRgb(const cv::Mat& rgb) {
 ImageLoss::ImageLoss(const ImageLossOptions& options)
     : options_(options), renderer_(options.sigma_px, options.radius_sigmas) {}
 
-ImageLossResult ImageLoss::evaluate(const cv::Mat& rgb, const PixelPoints& points) const {
-  const cv::Mat rgb32 = toFloatRgb(rgb);
-  const RopeRender render = renderer_.render(points, rgb32.cols, rgb32.rows);
+void TargetCache::reset(int width, int height) {
+  width_ = width;
+  height_ = height;
+  value_.assign(static_cast<std::size_t>(width) * height, Entry());
+}
+
+const TargetCache::Entry& TargetCache::at(int pixel, const Eigen::Vector3d& color,
+                                          const TwoClusterColorModel& model) {
+  Entry& e = value_[static_cast<std::size_t>(pixel)];
+  if (std::isnan(e.target)) {
+    e.target = std::clamp(model.ropeResponsibility(color), kResponsibilityFloor,
+                          1.0 - kResponsibilityFloor);
+    e.log_background = std::log(1.0 - e.target);
+  }
+  return e;
+}
+
+TwoClusterColorModel ImageLoss::fitToRender(const cv::Mat& rgb32, const RopeRender& render) const {
   if (render.pixel.empty())
     throw std::invalid_argument("the rope's band lies outside the " + std::to_string(rgb32.cols) +
                                 " x " + std::to_string(rgb32.rows) + " image");
@@ -50,32 +67,62 @@ ImageLossResult ImageLoss::evaluate(const cv::Mat& rgb, const PixelPoints& point
     model.fit(colors, weights);
   }
   if (options_.rope_is_minority && model.rope().weight > model.background().weight) model.swapClusters();
-  return evaluateRender(rgb32, points, render, model);
+  return model;
+}
+
+ImageLossResult ImageLoss::evaluate(const cv::Mat& rgb, const PixelPoints& points) const {
+  const cv::Mat rgb32 = toFloatRgb(rgb);
+  const RopeRender render = renderer_.render(points, rgb32.cols, rgb32.rows);
+  return evaluateRender(rgb32, points, render, fitToRender(rgb32, render), nullptr);
+}
+
+TwoClusterColorModel ImageLoss::fitModel(const cv::Mat& rgb, const PixelPoints& points) const {
+  const cv::Mat rgb32 = toFloatRgb(rgb);
+  return fitToRender(rgb32, renderer_.render(points, rgb32.cols, rgb32.rows));
 }
 
 ImageLossResult ImageLoss::evaluateWithModel(const cv::Mat& rgb, const PixelPoints& points,
-                                             const TwoClusterColorModel& model) const {
+                                             const TwoClusterColorModel& model,
+                                             TargetCache* cache) const {
   const cv::Mat rgb32 = toFloatRgb(rgb);
-  return evaluateRender(rgb32, points, renderer_.render(points, rgb32.cols, rgb32.rows), model);
+  if (cache && !cache->matches(rgb32.cols, rgb32.rows)) cache->reset(rgb32.cols, rgb32.rows);
+  return evaluateRender(rgb32, points, renderer_.render(points, rgb32.cols, rgb32.rows), model,
+                        cache);
 }
 
 ImageLossResult ImageLoss::evaluateRender(const cv::Mat& rgb32, const PixelPoints& points,
                                           const RopeRender& render,
-                                          const TwoClusterColorModel& model) const {
+                                          const TwoClusterColorModel& model,
+                                          TargetCache* cache) const {
   ImageLossResult result;
   result.model = model;
   result.band_pixels = static_cast<int>(render.pixel.size());
   std::vector<double> dl_dp(render.pixel.size());
+  // GMM: q and log(1 - P_new) per pixel, their logarithms taken together after the loop.
+  std::vector<double> q_all, log_background_all;
+  if (options_.kind == LossKind::kGmm) {
+    q_all.resize(render.pixel.size());
+    log_background_all.resize(render.pixel.size());
+  }
   const Eigen::Vector3d mu1 = model.rope().mean, mu2 = model.background().mean;
   for (std::size_t k = 0; k < render.pixel.size(); ++k) {
     const Eigen::Vector3d x = colorAt(rgb32, render.pixel[k]);
     const double p = render.p[k];
     double g;
     if (options_.kind == LossKind::kGmm) {
-      const double target =
-          std::clamp(model.ropeResponsibility(x), kResponsibilityFloor, 1.0 - kResponsibilityFloor);
+      double target, log_background;
+      if (cache) {
+        const TargetCache::Entry& e = cache->at(render.pixel[k], x, model);
+        target = e.target;
+        log_background = e.log_background;
+      } else {
+        target = std::clamp(model.ropeResponsibility(x), kResponsibilityFloor,
+                            1.0 - kResponsibilityFloor);
+        log_background = std::log(1.0 - target);
+      }
       const double q = p * target + (1.0 - p) * (1.0 - target);
-      result.loss += -std::log(q) + std::log(1.0 - target);
+      q_all[k] = q;
+      log_background_all[k] = log_background;
       g = -(2.0 * target - 1.0) / q;
     } else {
       const Eigen::Vector3d residual = x - (p * mu1 + (1.0 - p) * mu2);
@@ -83,6 +130,10 @@ ImageLossResult ImageLoss::evaluateRender(const cv::Mat& rgb32, const PixelPoint
       g = -2.0 * residual.dot(mu1 - mu2);
     }
     dl_dp[k] = options_.clip_occlusion ? std::min(g, 0.0) : g;
+  }
+  if (options_.kind == LossKind::kGmm) {
+    logArray(q_all.data(), q_all.data(), q_all.size());
+    for (std::size_t k = 0; k < q_all.size(); ++k) result.loss += -q_all[k] + log_background_all[k];
   }
   result.gradient = PixelPoints::Zero(points.rows(), 2);
   renderer_.backward(render, points, dl_dp, &result.gradient);

@@ -9,6 +9,18 @@ namespace rope_estimator_cpp {
 
 namespace {
 
+const RopeRefinerOptions& checked(const RopeRefinerOptions& options) {
+  if (options.model_refresh < 1)
+    throw std::invalid_argument("model_refresh is " + std::to_string(options.model_refresh) +
+                                ", expected at least 1");
+  return options;
+}
+
+ImageLossOptions fitting(ImageLossOptions options, double radius_sigmas) {
+  options.radius_sigmas = radius_sigmas;
+  return options;
+}
+
 ImageLossOptions widened(ImageLossOptions options, double scale) {
   if (!(scale > 0.0))
     throw std::invalid_argument("rigid_sigma_scale is " + std::to_string(scale) + ", expected > 0");
@@ -16,10 +28,32 @@ ImageLossOptions widened(ImageLossOptions options, double scale) {
   return options;
 }
 
+// A stage's colour model: fitted to the state every `refresh` evaluations, held in between.
+struct HeldModel {
+  TwoClusterColorModel model;
+  TargetCache cache;
+  int age = -1;  // evaluations since the fit; -1: none yet
+
+  bool due(int refresh) const { return age < 0 || age >= refresh; }
+  void fit(const ImageLoss& loss, const cv::Mat& rgb32, const PixelPoints& x) {
+    model = loss.fitModel(rgb32, x);
+    cache.reset(rgb32.cols, rgb32.rows);
+    age = 0;
+  }
+  ImageLossResult evaluate(const ImageLoss& loss, const cv::Mat& rgb32, const PixelPoints& x) {
+    ++age;
+    return loss.evaluateWithModel(rgb32, x, model, &cache);
+  }
+};
+
 }  // namespace
 
 RopeRefiner::RopeRefiner(const RopeRefinerOptions& options)
-    : options_(options), loss_(options.loss), rigid_loss_(widened(options.loss, options.rigid_sigma_scale)) {}
+    : options_(checked(options)),
+      loss_(options.loss),
+      rigid_loss_(widened(options.loss, options.rigid_sigma_scale)),
+      fit_loss_(fitting(options.loss, options.fit_radius_sigmas)),
+      rigid_fit_loss_(widened(fitting(options.loss, options.fit_radius_sigmas), options.rigid_sigma_scale)) {}
 
 PixelPoints RopeRefiner::rigidAlign(const cv::Mat& rgb32, const PixelPoints& initial,
                                     const ChainRegularizer& regularizer,
@@ -40,9 +74,21 @@ PixelPoints RopeRefiner::rigidAlign(const cv::Mat& rgb32, const PixelPoints& ini
   Eigen::Vector3d q = Eigen::Vector3d::Zero(), best_q = q, best_grad = q;
   double step = options_.rigid_step_px, best_loss = INFINITY;
   PixelPoints turned;
+  HeldModel held;
   for (int it = 0; it < options_.rigid_iterations; ++it) {
     const PixelPoints x = place(q, &turned);
-    const ImageLossResult image = rigid_loss_.evaluate(rgb32, x);
+    if (held.due(options_.model_refresh)) {
+      held.fit(rigid_fit_loss_, rgb32, place(best_q, &turned));
+      if (it > 0) {  // the best so far scored again under the new model
+        const ImageLossResult again = held.evaluate(rigid_loss_, rgb32, place(best_q, &turned));
+        const PixelPoints& g = again.gradient;
+        best_grad << g.col(0).sum(), g.col(1).sum(),
+            (turned.col(0).cwiseProduct(g.col(1)) - turned.col(1).cwiseProduct(g.col(0))).sum() / r_g;
+        best_loss = again.loss;
+      }
+      place(q, &turned);
+    }
+    const ImageLossResult image = held.evaluate(rigid_loss_, rgb32, x);
     result->loss.push_back(image.loss + fixed);
     result->image_loss.push_back(image.loss);
     ++result->rigid_iterations;
@@ -78,8 +124,16 @@ RopeRefinerResult RopeRefiner::refine(const cv::Mat& rgb, const PixelPoints& ini
   PixelPoints best = x;
   double best_loss = INFINITY;
   const int offset = static_cast<int>(result.loss.size());
+  HeldModel held;
   for (int it = 0; it < options_.max_iterations; ++it) {
-    ImageLossResult image = loss_.evaluate(rgb32, x);
+    if (held.due(options_.model_refresh)) {
+      held.fit(fit_loss_, rgb32, best_loss < INFINITY ? best : x);
+      if (best_loss < INFINITY) {  // the best so far scored again under the new model
+        PixelPoints unused = PixelPoints::Zero(x.rows(), 2);
+        best_loss = held.evaluate(loss_, rgb32, best).loss + regularizer.evaluate(best, &unused);
+      }
+    }
+    ImageLossResult image = held.evaluate(loss_, rgb32, x);
     PixelPoints gradient = image.gradient;
     const double total = image.loss + regularizer.evaluate(x, &gradient);
     result.loss.push_back(total);
@@ -107,11 +161,12 @@ RopeRefinerResult RopeRefiner::refine(const cv::Mat& rgb, const PixelPoints& ini
   // Confidence: how rope-coloured the pixels under each point's segments are.
   const RopeRenderer renderer(options_.loss.sigma_px, 1.0);
   const RopeRender core = renderer.render(x, rgb32.cols, rgb32.rows);
-  const ImageLossResult last = loss_.evaluate(rgb32, x);
+  // The point stage's colour model (fitted at most model_refresh evaluations ago).
+  const TwoClusterColorModel last_model = held.age >= 0 ? held.model : fit_loss_.fitModel(rgb32, x);
   Eigen::VectorXd sum = Eigen::VectorXd::Zero(x.rows()), count = Eigen::VectorXd::Zero(x.rows());
   for (std::size_t k = 0; k < core.pixel.size(); ++k) {
     const cv::Vec3f c = rgb32.at<cv::Vec3f>(core.pixel[k] / rgb32.cols, core.pixel[k] % rgb32.cols);
-    const double p_new = last.model.ropeResponsibility(Eigen::Vector3d(c[0], c[1], c[2]));
+    const double p_new = last_model.ropeResponsibility(Eigen::Vector3d(c[0], c[1], c[2]));
     for (const int point : {core.segment[k], core.segment[k] + 1}) {
       sum[point] += p_new;
       count[point] += 1.0;

@@ -1,5 +1,7 @@
 #include "rope_estimator_cpp/rope_renderer.h"
 
+#include "rope_estimator_cpp/vector_math.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -54,37 +56,50 @@ RopeRender RopeRenderer::render(const PixelPoints& points, int width, int height
   if (u0 > u1 || v0 > v1) return out;  // the whole band lies outside the image
   const int bw = u1 - u0 + 1, bh = v1 - v0 + 1;
   std::vector<double> best(static_cast<std::size_t>(bw) * bh, radius2);
-  std::vector<int> best_segment(best.size(), -1);
+  // The segment as a double, the same width as the distance, so the loop below vectorises.
+  std::vector<double> best_segment(best.size(), -1.0);
   for (Eigen::Index j = 0; j + 1 < points.rows(); ++j) {
     const double ax = points(j, 0), ay = points(j, 1), bx = points(j + 1, 0), by = points(j + 1, 1);
+    const double ex = bx - ax, ey = by - ay, len2 = ex * ex + ey * ey;
+    const double inv_len2 = len2 > 0.0 ? 1.0 / len2 : 0.0;
     const int su0 = std::max(u0, static_cast<int>(std::ceil(std::min(ax, bx) - radius)));
     const int su1 = std::min(u1, static_cast<int>(std::floor(std::max(ax, bx) + radius)));
     const int sv0 = std::max(v0, static_cast<int>(std::ceil(std::min(ay, by) - radius)));
     const int sv1 = std::min(v1, static_cast<int>(std::floor(std::max(ay, by) + radius)));
+    const double segment = static_cast<double>(j);
     for (int v = sv0; v <= sv1; ++v) {
-      double* row = &best[static_cast<std::size_t>(v - v0) * bw];
-      int* row_segment = &best_segment[static_cast<std::size_t>(v - v0) * bw];
+      double* row = &best[static_cast<std::size_t>(v - v0) * bw - u0];
+      double* row_segment = &best_segment[static_cast<std::size_t>(v - v0) * bw - u0];
+      const double wy = v - ay;
       for (int u = su0; u <= su1; ++u) {
-        double t;
-        const double d2 = segmentDistance2(u, v, ax, ay, bx, by, &t);
+        // The same arithmetic as segmentDistance2, with the segment's constants hoisted, and
+        // written without branches so that it vectorises (with -fno-trapping-math).
+        const double wx = u - ax;
+        const double t = std::min(std::max((wx * ex + wy * ey) * inv_len2, 0.0), 1.0);
+        const double dx = wx - t * ex, dy = wy - t * ey;
+        const double d2 = dx * dx + dy * dy;
         // Ties go to the lower segment index, in every implementation.
-        if (d2 < row[u - u0]) {
-          row[u - u0] = d2;
-          row_segment[u - u0] = static_cast<int>(j);
-        }
+        const double closer = d2 < row[u] ? 1.0 : 0.0;
+        row[u] = std::min(d2, row[u]);
+        row_segment[u] = closer * segment + (1.0 - closer) * row_segment[u];
       }
     }
   }
   const double inv_sigma2 = 1.0 / (sigma_px_ * sigma_px_);
+  const std::size_t reserve = best.size() / 2;
+  out.pixel.reserve(reserve);
+  out.p.reserve(reserve);
+  out.segment.reserve(reserve);
   for (int v = v0; v <= v1; ++v) {
     for (int u = u0; u <= u1; ++u) {
       const std::size_t k = static_cast<std::size_t>(v - v0) * bw + (u - u0);
-      if (best_segment[k] < 0) continue;
+      if (best_segment[k] < 0.0) continue;
       out.pixel.push_back(v * width + u);
-      out.p.push_back(std::exp(-best[k] * inv_sigma2));
-      out.segment.push_back(best_segment[k]);
+      out.p.push_back(best[k]);  // d^2, made P below
+      out.segment.push_back(static_cast<int>(best_segment[k]));
     }
   }
+  scaledExp(out.p.data(), -inv_sigma2, out.p.data(), out.p.size());
   return out;
 }
 

@@ -118,5 +118,42 @@ TEST(ImageLossTest, TheLighterClusterIsTheRope) {
             << " (set right); on the rope " << truth_loss << "\n";
 }
 
+TEST(ImageLossTest, CachedTargetsGiveTheSameLossAndGradient) {
+  // A held model's per-pixel targets, computed once and reused while the rope moves, give what
+  // the uncached evaluation gives at every state (GMM, clipped and not).
+  const PixelPoints truth = wavyRope(128);
+  cv::Mat image = drawRope(truth, 128, kRed, kWhite);
+  cv::Mat noise(image.size(), CV_8UC3);
+  cv::randu(noise, 0, 30);
+  image += noise;
+  for (const bool clip : {false, true}) {
+    ImageLossOptions options;
+    options.clip_occlusion = clip;
+    options.radius_sigmas = 3.0;
+    const ImageLoss loss(options);
+    const TwoClusterColorModel model = loss.fitModel(image, truth);
+    EXPECT_NEAR(model.rope().mean.x(), loss.evaluate(image, truth).model.rope().mean.x(), 1e-12);
+    TargetCache cache;
+    for (const double shift : {0.0, 1.5, -2.0, 0.7}) {
+      PixelPoints moved = truth;
+      moved.col(1).array() += shift;
+      const ImageLossResult plain = loss.evaluateWithModel(image, moved, model);
+      const ImageLossResult cached = loss.evaluateWithModel(image, moved, model, &cache);
+      EXPECT_NEAR(cached.loss, plain.loss, 1e-9 * std::abs(plain.loss)) << "shift " << shift;
+      EXPECT_LT((cached.gradient - plain.gradient).cwiseAbs().maxCoeff(),
+                1e-9 * std::max(1.0, plain.gradient.cwiseAbs().maxCoeff()))
+          << "shift " << shift;
+    }
+  }
+  // A cache of another size is reset, not read out of bounds.
+  TargetCache cache;
+  cache.reset(8, 8);
+  const ImageLoss loss;
+  const TwoClusterColorModel model = loss.fitModel(image, truth);
+  EXPECT_NEAR(loss.evaluateWithModel(image, truth, model, &cache).loss,
+              loss.evaluateWithModel(image, truth, model).loss, 1e-9 * std::abs(loss.evaluate(image, truth).loss));
+  EXPECT_TRUE(cache.matches(128, 128));
+}
+
 }  // namespace
 }  // namespace rope_estimator_cpp

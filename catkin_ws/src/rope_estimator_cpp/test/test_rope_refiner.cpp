@@ -58,6 +58,32 @@ TEST(RopeRefinerTest, PullsAnOffsetEstimateOntoTheRope) {
   EXPECT_GT(result.confidence.mean(), 0.5);
 }
 
+TEST(RopeRefinerTest, AHeldColourModelRefinesAsWellAsOneFittedEveryStep) {
+  // model_refresh 8 (the default: a fit every 8 evaluations, held in between) against 1 (a fit
+  // at every evaluation) on a noisy rope started 2-3 px off: both land on the rope.
+  const PixelPoints truth = wavyRope(224);
+  cv::Mat image = drawRope(truth, 224, cv::Scalar(220, 30, 30), cv::Scalar(250, 250, 250));
+  cv::Mat noise(image.size(), CV_8UC3);
+  cv::randu(noise, 0, 40);
+  image += noise;
+  PixelPoints initial = truth;
+  initial.col(0).array() += 2.0;
+  initial.col(1).array() -= 2.0;
+  RopeRefinerOptions every;
+  every.model_refresh = 1;
+  const RopeRefinerResult fitted = RopeRefiner(every).refine(image, initial);
+  const RopeRefinerResult held = RopeRefiner().refine(image, initial);
+  std::cerr << "off the rope: fitted every step " << meanDistanceToPolyline(fitted.points, truth)
+            << " px, held " << meanDistanceToPolyline(held.points, truth) << " px\n";
+  EXPECT_LT(meanDistanceToPolyline(fitted.points, truth), 1.0);
+  EXPECT_LT(meanDistanceToPolyline(held.points, truth), 1.0);
+  EXPECT_LT(meanDistanceToPolyline(held.points, truth),
+            1.5 * meanDistanceToPolyline(fitted.points, truth) + 0.1);
+  RopeRefinerOptions bad;
+  bad.model_refresh = 0;
+  EXPECT_THROW(RopeRefiner{bad}, std::invalid_argument);
+}
+
 TEST(RopeRefinerTest, RigidStageRemovesAShiftAlongTheRope) {
   // The whole rope moved 3 px and turned 3 degrees about its centroid: per-point steps alone put
   // it back on the rope but leave it shifted along itself; the rigid stage takes the motion out.

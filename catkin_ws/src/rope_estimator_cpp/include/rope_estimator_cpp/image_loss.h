@@ -26,6 +26,8 @@
 // the rope covers a quarter of the pixels or less). P_new of the last E step is the fixed target.
 #pragma once
 
+#include <vector>
+
 #include <opencv2/core.hpp>
 
 #include "rope_estimator_cpp/color_model.h"
@@ -42,6 +44,25 @@ struct ImageLossOptions {
   bool clip_occlusion = true;
   int em_iterations = 3;        ///< EM rounds after the M step from the render
   bool rope_is_minority = true; ///< after EM, the lighter cluster is the rope
+};
+
+/// Per-pixel E step of one fixed colour model (its clamped P_new), filled as pixels are first
+/// needed: a refiner that holds the model for several evaluations computes each pixel's target
+/// once. Valid for one image and one model; `reset` before using it with another.
+class TargetCache {
+ public:
+  void reset(int width, int height);
+  bool matches(int width, int height) const { return width_ == width && height_ == height; }
+  struct Entry {
+    double target = NAN;          ///< clamped P_new; NaN: not computed yet
+    double log_background = NAN;  ///< log(1 - target)
+  };
+  /// The entry of `pixel`, computed with `model` from `color` on first use.
+  const Entry& at(int pixel, const Eigen::Vector3d& color, const TwoClusterColorModel& model);
+
+ private:
+  int width_ = 0, height_ = 0;
+  std::vector<Entry> value_;
 };
 
 struct ImageLossResult {
@@ -61,13 +82,22 @@ class ImageLoss {
   /// another image type or a rope whose band misses the image.
   ImageLossResult evaluate(const cv::Mat& rgb, const PixelPoints& points) const;
 
-  /// The same with a given colour model (no M step): what finite differences check.
+  /// The colour model `evaluate` would fit to the render of `points` (M step from the render,
+  /// the EM rounds, rope_is_minority).
+  TwoClusterColorModel fitModel(const cv::Mat& rgb, const PixelPoints& points) const;
+
+  /// The same with a given colour model (no M step): what finite differences check, and what a
+  /// refiner that holds the model uses. `cache`, when given, holds the model's per-pixel targets
+  /// (reset when its size disagrees with the image's).
   ImageLossResult evaluateWithModel(const cv::Mat& rgb, const PixelPoints& points,
-                                    const TwoClusterColorModel& model) const;
+                                    const TwoClusterColorModel& model,
+                                    TargetCache* cache = nullptr) const;
 
  private:
   ImageLossResult evaluateRender(const cv::Mat& rgb32, const PixelPoints& points,
-                                 const RopeRender& render, const TwoClusterColorModel& model) const;
+                                 const RopeRender& render, const TwoClusterColorModel& model,
+                                 TargetCache* cache) const;
+  TwoClusterColorModel fitToRender(const cv::Mat& rgb32, const RopeRender& render) const;
   ImageLossOptions options_;
   RopeRenderer renderer_;
 };

@@ -9,10 +9,13 @@
 //     rigid_step_growth, after a rise it is multiplied by step_decay from the best point; it
 //     stops below min_step_px.
 //  2. per point: Adam with the step shrunk whenever the loss rises and the lowest-loss state
-//     kept, on the 65 points (pixels), the image loss (EM re-run every iteration, its
-//     P_new the fixed target of that step) plus the chain regulariser; it stops at
+//     kept, on the 65 points (pixels), the image loss plus the chain regulariser; it stops at
 //     max_iterations, when the step is below min_step_px, or when the loss has stopped improving
 //     (tolerance over patience).
+// Colour model: each stage fits it (M step from the render, EM; ImageLoss::fitModel) every
+// model_refresh evaluations, to the best state so far, and scores that state again under the new
+// model so that the comparisons that follow are under one model; in between, each pixel's target
+// P_new is computed once (TargetCache). With model_refresh 1 every evaluation fits its own.
 #pragma once
 
 #include <vector>
@@ -24,16 +27,24 @@
 
 namespace rope_estimator_cpp {
 
-/// The image loss as the refiner uses it: a band of 4 sigma (P < 1e-7 beyond it), half the
-/// pixels of the loss's default 8 sigma for the same gradient.
+/// The image loss as the refiner uses it: summed over a band of 3 sigma (P < 1.3e-4 beyond it),
+/// a third of the pixels of the loss's default 8 sigma; its colour model is fitted over
+/// RopeRefinerOptions::fit_radius_sigmas.
 inline ImageLossOptions refinerLossOptions() {
   ImageLossOptions options;
-  options.radius_sigmas = 4.0;
+  options.radius_sigmas = 3.0;
   return options;
 }
 
 struct RopeRefinerOptions {
   ImageLossOptions loss = refinerLossOptions();
+  /// Each stage fits the colour model (M step from the render, EM) to its state every this many
+  /// loss evaluations and holds it in between, each pixel's target computed once per model
+  /// (1: every evaluation, as ImageLoss::evaluate).
+  int model_refresh = 8;
+  /// The colour model is fitted to the pixels within this many sigma of the rope (the band the
+  /// loss is summed over is loss.radius_sigmas).
+  double fit_radius_sigmas = 4.0;
   int rigid_iterations = 12;      ///< stage 1 loss evaluations at most (0: no stage 1)
   double rigid_step_px = 1.0;     ///< stage 1's first step, pixels (translation and arc)
   double rigid_step_growth = 1.5; ///< stage 1's step grows by this after each improvement
@@ -76,6 +87,7 @@ class RopeRefiner {
   RopeRefinerOptions options_;
   ImageLoss loss_;
   ImageLoss rigid_loss_;  ///< loss_ with sigma_px * rigid_sigma_scale
+  ImageLoss fit_loss_, rigid_fit_loss_;  ///< the same with fit_radius_sigmas (colour fits)
 };
 
 }  // namespace rope_estimator_cpp

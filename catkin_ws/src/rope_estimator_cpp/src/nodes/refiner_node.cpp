@@ -5,6 +5,7 @@
 // Thin adapter over RopeRefiner; malformed input is logged with the reason and dropped.
 #include <mutex>
 #include <optional>
+#include <string>
 
 #include <cv_bridge/cv_bridge.h>
 #include <ros/ros.h>
@@ -35,14 +36,18 @@ class RefinerNode {
     pnh.param("sigma_px", options.loss.sigma_px, options.loss.sigma_px);
     pnh.param("iterations", options.max_iterations, options.max_iterations);
     pnh.param("rigid_iterations", options.rigid_iterations, options.rigid_iterations);
-    if (options.max_iterations < 1 || options.rigid_iterations < 0)
-      throw std::invalid_argument("~iterations must be >= 1 and ~rigid_iterations >= 0");
+    pnh.param("model_refresh", options.model_refresh, options.model_refresh);
+    if (options.max_iterations < 1 || options.rigid_iterations < 0 || options.model_refresh < 1)
+      throw std::invalid_argument("~iterations is " + std::to_string(options.max_iterations) +
+                                  ", ~rigid_iterations " + std::to_string(options.rigid_iterations) +
+                                  ", ~model_refresh " + std::to_string(options.model_refresh) +
+                                  ": expected >= 1, >= 0 and >= 1");
     pnh.param("clip_occlusion", options.loss.clip_occlusion, options.loss.clip_occlusion);
     pnh.param("match_tolerance_s", match_tolerance_s_, 1.0);
-    ROS_INFO("~loss = %s, ~sigma_px = %g, ~iterations = %d, ~rigid_iterations = %d, ~clip_occlusion = %d, "
-             "~match_tolerance_s = %g",
+    ROS_INFO("~loss = %s, ~sigma_px = %g, ~iterations = %d, ~rigid_iterations = %d, ~model_refresh = %d, "
+             "~clip_occlusion = %d, ~match_tolerance_s = %g",
              loss.c_str(), options.loss.sigma_px, options.max_iterations, options.rigid_iterations,
-             options.loss.clip_occlusion, match_tolerance_s_);
+             options.model_refresh, options.loss.clip_occlusion, match_tolerance_s_);
     refiner_ = std::make_unique<RopeRefiner>(options);
     state_pub_ = nh.advertise<rope_msgs::RopeState>("rope/state", 5);
     markers_pub_ = nh.advertise<visualization_msgs::MarkerArray>("rope/markers", 2);

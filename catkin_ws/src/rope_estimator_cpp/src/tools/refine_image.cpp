@@ -2,15 +2,19 @@
 //   rosrun rope_estimator_cpp refine_image --image IMG --init INIT.json --out OUT.json
 //       [--loss gmm|l2] [--iterations N] [--rigid-iterations N] [--rigid-sigma-scale S]
 //       [--step PX] [--em-iterations N] [--bending-weight W] [--max-bend RAD] [--sigma PX]
-//       [--no-clip] [--fixed-iterations]
+//       [--model-refresh N] [--fit-radius-sigmas S] [--no-clip] [--fixed-iterations] [--repeat N]
+// --repeat N refines N times (the same result each time) and reports the median wall time as
+// wall_ms (a warm refiner, as in refiner_node) and the first as wall_ms_first.
 // INIT.json: {"points_px": [[x, y], ...]}, two or more ordered points in the image's pixels,
 // resampled to 65 points along their polyline. OUT.json: {"points_px": 65 points, "loss": [per
 // iteration], "image_loss": [...], "iterations": n, "wall_ms": ..., "confidence": [65]}.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <fstream>
 #include <iostream>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -30,6 +34,7 @@ int fail(const std::string& message, int code = 1) {
 
 int main(int argc, char** argv) {
   std::string image_path, init_path, out_path, loss = "gmm";
+  int repeat = 1;
   rope_estimator_cpp::RopeRefinerOptions options;
   try {
     for (int i = 1; i < argc; ++i) {
@@ -51,6 +56,9 @@ int main(int argc, char** argv) {
       else if (arg == "--max-bend") options.regularizer.max_bend_rad = std::stod(value());
       else if (arg == "--sigma") options.loss.sigma_px = std::stod(value());
       else if (arg == "--no-clip") options.loss.clip_occlusion = false;
+      else if (arg == "--model-refresh") options.model_refresh = std::stoi(value());
+      else if (arg == "--fit-radius-sigmas") options.fit_radius_sigmas = std::stod(value());
+      else if (arg == "--repeat") repeat = std::stoi(value());
       else if (arg == "--fixed-iterations") {  // exactly --iterations, no early stop (timing)
         options.tolerance = -INFINITY;
         options.min_step_px = 0.0;
@@ -66,12 +74,17 @@ int main(int argc, char** argv) {
     if (!(options.step_px > 0)) throw std::invalid_argument("--step must be positive");
     if (options.loss.em_iterations < 0) throw std::invalid_argument("--em-iterations must be at least 0");
     if (!(options.loss.sigma_px > 0)) throw std::invalid_argument("--sigma must be positive");
+    if (options.model_refresh < 1)
+      throw std::invalid_argument("--model-refresh is " + std::to_string(options.model_refresh) + ", expected at least 1");
+    if (!(options.fit_radius_sigmas > 0))
+      throw std::invalid_argument("--fit-radius-sigmas must be positive");
+    if (repeat < 1) throw std::invalid_argument("--repeat is " + std::to_string(repeat) + ", expected at least 1");
   } catch (const std::exception& error) {
     return fail(std::string(error.what()) +
                     "\nusage: refine_image --image IMG --init INIT.json --out OUT.json [--loss gmm|l2] "
                     "[--iterations N] [--rigid-iterations N] [--rigid-sigma-scale S] [--step PX] "
-                    "[--em-iterations N] [--bending-weight W] [--max-bend RAD] [--sigma PX] [--no-clip] "
-                    "[--fixed-iterations]",
+                    "[--em-iterations N] [--bending-weight W] [--max-bend RAD] [--sigma PX] "
+                    "[--model-refresh N] [--fit-radius-sigmas S] [--no-clip] [--fixed-iterations] [--repeat N]",
                 2);
   }
   options.loss.kind = loss == "gmm" ? rope_estimator_cpp::LossKind::kGmm : rope_estimator_cpp::LossKind::kL2;
@@ -105,9 +118,18 @@ int main(int argc, char** argv) {
   try {
     const rope_common::Polyline resampled = rope_common::resamplePolyline(init, rope_common::kNumRopePoints);
     const rope_estimator_cpp::PixelPoints start = resampled;
-    const auto t0 = std::chrono::steady_clock::now();
-    const auto result = rope_estimator_cpp::RopeRefiner(options).refine(rgb, start);
-    const double wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const rope_estimator_cpp::RopeRefiner refiner(options);
+    rope_estimator_cpp::RopeRefinerResult result;
+    std::vector<double> times;
+    for (int run = 0; run < repeat; ++run) {
+      const auto t0 = std::chrono::steady_clock::now();
+      result = refiner.refine(rgb, start);
+      times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    }
+    const double wall_ms_first = times.front();
+    std::sort(times.begin(), times.end());
+    const double wall_ms = times.size() % 2 ? times[times.size() / 2]
+                                            : 0.5 * (times[times.size() / 2 - 1] + times[times.size() / 2]);
     nlohmann::json out;
     out["points_px"] = nlohmann::json::array();
     for (Eigen::Index i = 0; i < result.points.rows(); ++i)
@@ -117,6 +139,8 @@ int main(int argc, char** argv) {
     out["iterations"] = result.iterations;
     out["rigid_iterations"] = result.rigid_iterations;
     out["wall_ms"] = wall_ms;
+    out["wall_ms_first"] = wall_ms_first;
+    out["repeat"] = repeat;
     out["confidence"] = std::vector<double>(result.confidence.data(), result.confidence.data() + result.confidence.size());
     out["image_size"] = {rgb.cols, rgb.rows};
     std::ofstream(out_path) << out.dump(1);

@@ -1,7 +1,9 @@
 """Rope state refinement in torch: the twin of rope_estimator_cpp's RopeRefiner (the same two
 stages: a rigid pre-alignment of the whole chain along its normalised gradient, then Adam on the
-points with the step halved whenever the loss rises; the same loss, band and chain regulariser),
-used to measure the C++ refiner against (bench_refine) and by tools that stay in Python."""
+points with the step halved whenever the loss rises; the same loss, band and chain regulariser;
+the colour model fitted every ``model_refresh`` evaluations and held in between, the best state
+scored again under each new model), used to measure the C++ refiner against (bench_refine) and by
+tools that stay in Python."""
 
 from __future__ import annotations
 
@@ -11,17 +13,20 @@ from dataclasses import dataclass, field
 
 import torch
 
-from rope_learning.image_loss import ImageLossOptions, image_loss
+from rope_learning.image_loss import ImageLossOptions, image_loss, last_models
 
 
 def refiner_loss_options(**overrides) -> ImageLossOptions:
-    """The image loss as the refiner uses it: a band of 4 sigma (P < 1e-7 beyond it)."""
-    return ImageLossOptions(**{"radius_sigmas": 4.0, **overrides})
+    """The image loss as the refiner uses it: summed over a band of 3 sigma (P < 1.3e-4 beyond
+    it); its colour model is fitted over RefinerOptions.fit_radius_sigmas."""
+    return ImageLossOptions(**{"radius_sigmas": 3.0, **overrides})
 
 
 @dataclass(frozen=True)
 class RefinerOptions:
     loss: ImageLossOptions = field(default_factory=refiner_loss_options)
+    model_refresh: int = 8  # evaluations between colour-model fits (1: every evaluation)
+    fit_radius_sigmas: float = 4.0  # the band the colour model is fitted over
     rigid_iterations: int = 12
     rigid_step_px: float = 1.0
     rigid_step_growth: float = 1.5
@@ -51,12 +56,34 @@ def chain_regularizer(points: torch.Tensor, options: RefinerOptions) -> torch.Te
     return r + options.bending_weight * (excess**2).sum(1)
 
 
-def _loss_and_gradient(images, x, options, loss_options=None):
-    p = x.clone().requires_grad_(True)
-    loss_options = loss_options or options.loss
-    total = image_loss(images, p[None], loss_options) + chain_regularizer(p[None], options)
-    total.sum().backward()
-    return total.item(), p.grad
+class _HeldModel:
+    """A stage's colour model: fitted to a state every ``refresh`` evaluations, held between."""
+
+    def __init__(self, loss_options: ImageLossOptions, options: RefinerOptions):
+        self.loss_options = loss_options
+        self.fit_options = dataclasses.replace(
+            loss_options, radius_sigmas=options.fit_radius_sigmas
+        )
+        self.refresh = options.model_refresh
+        self.models = None
+        self.age = -1
+
+    def due(self) -> bool:
+        return self.age < 0 or self.age >= self.refresh
+
+    def fit(self, images, x) -> None:
+        with torch.no_grad():
+            image_loss(images, x[None], self.fit_options)
+        self.models = last_models()
+        self.age = 0
+
+    def loss_and_gradient(self, images, x, options):
+        self.age += 1
+        p = x.clone().requires_grad_(True)
+        image = image_loss(images, p[None], self.loss_options, models=self.models)
+        total = image + chain_regularizer(p[None], options)
+        total.sum().backward()
+        return total.item(), p.grad
 
 
 def rigid_align(images, initial, options, losses):
@@ -67,6 +94,7 @@ def rigid_align(images, initial, options, losses):
     wide = dataclasses.replace(
         options.loss, sigma_px=options.loss.sigma_px * options.rigid_sigma_scale
     )
+    held = _HeldModel(wide, options)
     c = initial.mean(0)
     centred = initial - c
     r_g = max(1.0, centred.pow(2).sum(1).mean().sqrt().item())
@@ -86,13 +114,23 @@ def rigid_align(images, initial, options, losses):
     q = torch.zeros(3, dtype=initial.dtype)
     best_q, best_grad = q.clone(), torch.zeros(3, dtype=initial.dtype)
     step, best_loss = options.rigid_step_px, math.inf
+
+    def gradient(g, turned):
+        torque = (turned[:, 0] * g[:, 1] - turned[:, 1] * g[:, 0]).sum() / r_g
+        return torch.stack([g[:, 0].sum(), g[:, 1].sum(), torque])
+
     for it in range(options.rigid_iterations):
+        if held.due():
+            best_x, best_turned = place(best_q)
+            held.fit(images, best_x)
+            if it > 0:  # the best so far scored again under the new model
+                best_loss, g = held.loss_and_gradient(images, best_x, options)
+                best_grad = gradient(g, best_turned)
         x, turned = place(q)
-        loss, g = _loss_and_gradient(images, x, options, wide)
+        loss, g = held.loss_and_gradient(images, x, options)
         losses.append(loss)
         if loss < best_loss:
-            torque = (turned[:, 0] * g[:, 1] - turned[:, 1] * g[:, 0]).sum() / r_g
-            best_grad = torch.stack([g[:, 0].sum(), g[:, 1].sum(), torque])
+            best_grad = gradient(g, turned)
             best_loss, best_q = loss, q.clone()
             if it > 0:
                 step *= options.rigid_step_growth
@@ -120,8 +158,13 @@ def refine(image: torch.Tensor, initial: torch.Tensor, options: RefinerOptions |
     beta1, beta2, eps = 0.9, 0.999, 1e-8
     step = options.step_px
     best, best_loss = x.clone(), math.inf
+    held = _HeldModel(options.loss, options)
     for it in range(options.max_iterations):
-        loss, g = _loss_and_gradient(images, x, options)
+        if held.due():
+            held.fit(images, best if best_loss < math.inf else x)
+            if best_loss < math.inf:  # the best so far scored again under the new model
+                best_loss, _ = held.loss_and_gradient(images, best, options)
+        loss, g = held.loss_and_gradient(images, x, options)
         losses.append(loss)
         if loss < best_loss:
             best_loss, best = loss, x.clone()
