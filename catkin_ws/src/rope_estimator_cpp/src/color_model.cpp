@@ -1,5 +1,7 @@
 #include "rope_estimator_cpp/color_model.h"
 
+#include "rope_estimator_cpp/vector_math.h"
+
 #include <cmath>
 #include <utility>
 #include <stdexcept>
@@ -58,6 +60,21 @@ double TwoClusterColorModel::ropeResponsibility(const Eigen::Vector3d& color) co
   }
   // alpha_1 N_1 / (alpha_1 N_1 + alpha_2 N_2) = 1 / (1 + exp(l_2 - l_1)), stable for large gaps.
   return 1.0 / (1.0 + std::exp(log_density[1] - log_density[0]));
+}
+
+void TwoClusterColorModel::ropeResponsibilities(
+    const Eigen::Matrix<double, 3, Eigen::Dynamic>& colors, Eigen::VectorXd* out) const {
+  out->resize(colors.cols());
+  for (Eigen::Index i = 0; i < colors.cols(); ++i) {
+    double log_density[2];
+    for (int k = 0; k < 2; ++k) {
+      const Eigen::Vector3d d = colors.col(i) - clusters_[k].mean;
+      log_density[k] = log_normalizer_[k] - 0.5 * d.dot(inverse_[k] * d);
+    }
+    (*out)[i] = log_density[1] - log_density[0];
+  }
+  scaledExp(out->data(), 1.0, out->data(), static_cast<std::size_t>(out->size()));
+  *out = (1.0 + out->array()).inverse().matrix();
 }
 
 }  // namespace rope_estimator_cpp

@@ -3,6 +3,7 @@
 #include "rope_estimator_cpp/vector_math.h"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -33,15 +34,20 @@ ImageLoss::ImageLoss(const ImageLossOptions& options)
     : options_(options), renderer_(options.sigma_px, options.radius_sigmas) {}
 
 void TargetCache::reset(int width, int height) {
-  width_ = width;
-  height_ = height;
-  value_.assign(static_cast<std::size_t>(width) * height, Entry());
+  if (width != width_ || height != height_ || generation_ == UINT_MAX) {
+    width_ = width;
+    height_ = height;
+    value_.assign(static_cast<std::size_t>(width) * height, Entry());
+    generation_ = 0;
+  }
+  ++generation_;
 }
 
 const TargetCache::Entry& TargetCache::at(int pixel, const Eigen::Vector3d& color,
                                           const TwoClusterColorModel& model) {
   Entry& e = value_[static_cast<std::size_t>(pixel)];
-  if (std::isnan(e.target)) {
+  if (e.generation != generation_) {
+    e.generation = generation_;
     e.target = std::clamp(model.ropeResponsibility(color), kResponsibilityFloor,
                           1.0 - kResponsibilityFloor);
     e.log_background = std::log(1.0 - e.target);
@@ -62,8 +68,7 @@ TwoClusterColorModel ImageLoss::fitToRender(const cv::Mat& rgb32, const RopeRend
   TwoClusterColorModel model;
   model.fit(colors, weights);
   for (int round = 0; round < options_.em_iterations; ++round) {
-    for (Eigen::Index k = 0; k < colors.cols(); ++k)
-      weights[k] = model.ropeResponsibility(colors.col(k));
+    model.ropeResponsibilities(colors, &weights);
     model.fit(colors, weights);
   }
   if (options_.rope_is_minority && model.rope().weight > model.background().weight) model.swapClusters();

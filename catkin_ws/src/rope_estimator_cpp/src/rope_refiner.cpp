@@ -30,9 +30,10 @@ ImageLossOptions widened(ImageLossOptions options, double scale) {
 
 // A stage's colour model: fitted to the state every `refresh` evaluations, held in between.
 struct HeldModel {
+  explicit HeldModel(TargetCache* cache) : cache(*cache) {}
   TwoClusterColorModel model;
-  TargetCache cache;
-  int age = -1;  // evaluations since the fit; -1: none yet
+  TargetCache& cache;  // shared by the stages of one refinement (reset at every fit)
+  int age = -1;        // evaluations since the fit; -1: none yet
 
   bool due(int refresh) const { return age < 0 || age >= refresh; }
   void fit(const ImageLoss& loss, const cv::Mat& rgb32, const PixelPoints& x) {
@@ -56,7 +57,7 @@ RopeRefiner::RopeRefiner(const RopeRefinerOptions& options)
       rigid_fit_loss_(widened(fitting(options.loss, options.fit_radius_sigmas), options.rigid_sigma_scale)) {}
 
 PixelPoints RopeRefiner::rigidAlign(const cv::Mat& rgb32, const PixelPoints& initial,
-                                    const ChainRegularizer& regularizer,
+                                    const ChainRegularizer& regularizer, TargetCache* cache,
                                     RopeRefinerResult* result) const {
   // x = R(theta) (initial - c) + c + t, parameters q = (t_x, t_y, a = theta r_g), pixels.
   const Eigen::RowVector2d c = initial.colwise().mean();
@@ -74,7 +75,7 @@ PixelPoints RopeRefiner::rigidAlign(const cv::Mat& rgb32, const PixelPoints& ini
   Eigen::Vector3d q = Eigen::Vector3d::Zero(), best_q = q, best_grad = q;
   double step = options_.rigid_step_px, best_loss = INFINITY;
   PixelPoints turned;
-  HeldModel held;
+  HeldModel held(cache);
   for (int it = 0; it < options_.rigid_iterations; ++it) {
     const PixelPoints x = place(q, &turned);
     if (held.due(options_.model_refresh)) {
@@ -117,14 +118,16 @@ RopeRefinerResult RopeRefiner::refine(const cv::Mat& rgb, const PixelPoints& ini
   const ChainRegularizer regularizer(options_.regularizer);
   RopeRefinerResult result;
   constexpr double kBeta1 = 0.9, kBeta2 = 0.999, kEpsilon = 1e-8;
-  PixelPoints x =
-      options_.rigid_iterations > 0 ? rigidAlign(rgb32, initial, regularizer, &result) : initial;
+  TargetCache cache;
+  PixelPoints x = options_.rigid_iterations > 0
+                      ? rigidAlign(rgb32, initial, regularizer, &cache, &result)
+                      : initial;
   PixelPoints m = PixelPoints::Zero(x.rows(), 2), v = PixelPoints::Zero(x.rows(), 2);
   double step = options_.step_px;
   PixelPoints best = x;
   double best_loss = INFINITY;
   const int offset = static_cast<int>(result.loss.size());
-  HeldModel held;
+  HeldModel held(&cache);
   for (int it = 0; it < options_.max_iterations; ++it) {
     if (held.due(options_.model_refresh)) {
       held.fit(fit_loss_, rgb32, best_loss < INFINITY ? best : x);

@@ -28,6 +28,11 @@ class TwoClusterColorModel {
   /// E step: alpha_1 N(x | rope) / sum_k alpha_k N(x | k), for an RGB colour in [0, 1].
   double ropeResponsibility(const Eigen::Vector3d& color) const;
 
+  /// The E step of every column of `colors` (3 x N) into `out` (N), the exponentials taken
+  /// together (vector_math.h).
+  void ropeResponsibilities(const Eigen::Matrix<double, 3, Eigen::Dynamic>& colors,
+                            Eigen::VectorXd* out) const;
+
   /// Exchanges the rope and background clusters (their responsibilities become 1 - P_new).
   void swapClusters();
 

@@ -48,20 +48,23 @@ struct ImageLossOptions {
 
 /// Per-pixel E step of one fixed colour model (its clamped P_new), filled as pixels are first
 /// needed: a refiner that holds the model for several evaluations computes each pixel's target
-/// once. Valid for one image and one model; `reset` before using it with another.
+/// once. Valid for one image and one model; `reset` before using it with another (O(1) unless
+/// the size changes: entries carry the generation they were computed in).
 class TargetCache {
  public:
   void reset(int width, int height);
   bool matches(int width, int height) const { return width_ == width && height_ == height; }
   struct Entry {
-    double target = NAN;          ///< clamped P_new; NaN: not computed yet
-    double log_background = NAN;  ///< log(1 - target)
+    double target = 0.0;          ///< clamped P_new
+    double log_background = 0.0;  ///< log(1 - target)
+    unsigned generation = 0;      ///< computed for this generation (0: never)
   };
   /// The entry of `pixel`, computed with `model` from `color` on first use.
   const Entry& at(int pixel, const Eigen::Vector3d& color, const TwoClusterColorModel& model);
 
  private:
   int width_ = 0, height_ = 0;
+  unsigned generation_ = 0;
   std::vector<Entry> value_;
 };
 

@@ -82,7 +82,8 @@ class RopeRefiner {
  private:
   /// Stage 1 from `initial`: the best rigid placement; appends its losses to `result`.
   PixelPoints rigidAlign(const cv::Mat& rgb32, const PixelPoints& initial,
-                         const ChainRegularizer& regularizer, RopeRefinerResult* result) const;
+                         const ChainRegularizer& regularizer, TargetCache* cache,
+                         RopeRefinerResult* result) const;
 
   RopeRefinerOptions options_;
   ImageLoss loss_;
