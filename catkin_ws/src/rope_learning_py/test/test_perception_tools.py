@@ -193,6 +193,31 @@ def test_estimate_image_on_a_non_square_image(trained, tmp_path):
     assert np.asarray(estimate["points_m"]).shape == (65, 2)
     assert estimate["image_size"] == [420, 300]
     assert (tmp_path / "est.png").stat().st_size > 1000
+    # --refine: on the network's 224 x 224 input (default) and on the input image itself.
+    for where in ("network", "input"):
+        refined = rosrun(
+            "rope_learning_py",
+            "estimate_image",
+            "--checkpoint",
+            out,
+            "--image",
+            path,
+            "--out",
+            tmp_path / f"refined_{where}.json",
+            "--refine",
+            "--refine-at",
+            where,
+            "--refine-iterations",
+            5,
+        )
+        assert refined.returncode == 0, refined.stderr
+        estimate = json.loads((tmp_path / f"refined_{where}.json").read_text())
+        points = np.asarray(estimate["points_px"])
+        assert points.shape == (65, 2) and np.isfinite(points).all()
+        assert np.asarray(estimate["network_points_px"]).shape == (65, 2)
+        assert estimate["refine"]["iterations"] >= 1
+        # Both in the input image's pixels: inside the 420 x 300 image give or take the band.
+        assert (points > -40).all() and (points[:, 0] < 460).all() and (points[:, 1] < 340).all()
     missing = rosrun(
         "rope_learning_py",
         "estimate_image",

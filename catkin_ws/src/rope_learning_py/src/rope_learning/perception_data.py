@@ -1,6 +1,7 @@
 """Perception data: the simulator's HDF5 files (``generate_dataset --kind perception``) in memory,
 splits by shard file, and the label-preserving augmentations (the eight flips and quarter turns of
-the square image, with the points moved the same way).
+the square image, with the points moved the same way; and, optionally, appearance changes that
+leave the points where they are: ``appearance_batch``).
 
 Images stay uint8 (B, 224, 224, 3); points are in the network's normalised image coordinates.
 """
@@ -117,3 +118,63 @@ def augment_batch(
         if len(chosen):
             out_images[chosen], out_points[chosen] = dihedral(images[chosen], points[chosen], op)
     return out_images, out_points
+
+
+def appearance_batch(images: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+    """Appearance changes that keep every label right, for pretraining a network that must later
+    see other scenes than the plain renders: per image, a random permutation of the colour
+    channels, with probability 0.25 the negative (white table -> black, red rope -> cyan), a gain
+    in [0.5, 1.2] and an offset in [-0.25, 0.15] per channel, a brightness ramp across the image
+    (0.6-1.0 at its ends), 0-3 flat-coloured rectangles and ellipses (distractors; they may cover
+    the rope, which stays labelled, as under the arm), with probability 0.3 a light bar 8-16 px
+    wide across the image (an arm), and Gaussian noise (sigma up to 0.04). uint8 in and out."""
+    import cv2
+
+    count = len(images)
+
+    def uniform(low, high, *shape):
+        return low + (high - low) * torch.rand(*shape, generator=generator)
+
+    perms = [torch.randperm(3, generator=generator).tolist() for _ in range(count)]
+    x = torch.stack([images[i][..., perms[i]] for i in range(count)]).float() / 255.0
+    negative = torch.rand(count, generator=generator) < 0.25
+    x = torch.where(negative[:, None, None, None], 1.0 - x, x)
+    x = x * uniform(0.5, 1.2, count, 1, 1, 3) + uniform(-0.25, 0.15, count, 1, 1, 3)
+    angle = uniform(0.0, 2 * np.pi, count)
+    ramp_low = uniform(0.6, 1.0, count)
+    axis = torch.linspace(-1.0, 1.0, IMAGE_SIZE)
+    yy, xx = torch.meshgrid(axis, axis, indexing="ij")
+    along = xx[None] * torch.cos(angle)[:, None, None] + yy[None] * torch.sin(angle)[:, None, None]
+    ramp = ramp_low[:, None, None] + (1.0 - ramp_low[:, None, None]) * (along + 1.0) / 2.0
+    x = x * ramp[..., None]
+    out = x.clamp(0.0, 1.0).mul(255.0).round().to(torch.uint8).numpy().copy()
+    rng = np.random.default_rng(int(torch.randint(2**31 - 1, (1,), generator=generator)))
+    for image in out:
+        for _ in range(int(rng.integers(0, 4))):
+            colour = tuple(int(c) for c in rng.integers(0, 256, 3))
+            centre = tuple(int(c) for c in rng.integers(0, IMAGE_SIZE, 2))
+            size = tuple(int(c) for c in rng.integers(6, 30, 2))
+            if rng.random() < 0.5:
+                cv2.ellipse(image, centre, size, float(rng.uniform(0, 180)), 0, 360, colour, -1)
+            else:
+                corner = (centre[0] + size[0], centre[1] + size[1])
+                cv2.rectangle(image, centre, corner, colour, -1)
+        if rng.random() < 0.3:
+            ends = rng.integers(0, IMAGE_SIZE, 4)
+            shade = int(rng.integers(200, 256))
+            cv2.line(
+                image,
+                (int(ends[0]), int(ends[1])),
+                (int(ends[2]), int(ends[3])),
+                (shade, shade, shade),
+                int(rng.integers(8, 17)),
+                cv2.LINE_AA,
+            )
+    # Noise: one field per batch, rolled by a random offset for each image (cheaper than a field
+    # per image, and no two images of a batch share it where they overlap).
+    field = torch.randn(IMAGE_SIZE, IMAGE_SIZE, 3, generator=generator)
+    shifts = torch.randint(IMAGE_SIZE, (count, 2), generator=generator).tolist()
+    noise = torch.stack([torch.roll(field, (a, b), (0, 1)) for a, b in shifts])
+    x = torch.from_numpy(out).float() / 255.0
+    x = x + uniform(0.0, 0.04, count, 1, 1, 1) * noise
+    return x.clamp(0.0, 1.0).mul(255.0).round().to(torch.uint8)

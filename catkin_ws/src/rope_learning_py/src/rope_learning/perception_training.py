@@ -33,6 +33,7 @@ from rope_learning.checkpoints import (
 )
 from rope_learning.perception_data import (
     PerceptionData,
+    appearance_batch,
     augment_batch,
     load_perception,
     split_by_file,
@@ -61,6 +62,7 @@ class PerceptionTrainOptions:
     validation_images: int = 1000
     limit: int = 0  # 0: every image of the file; else its first ``limit`` (for tiny runs)
     augment: bool = True
+    appearance: bool = False  # appearance_batch on top of the symmetries
     grad_clip: float = 5.0
     seed: int = 0
     threads: int = 0  # 0: torch's default
@@ -199,6 +201,7 @@ def train_perception(
     progress: bool = True,
     log: Callable[[str], None] = print,
     backbone_weights: str | None = None,
+    init_checkpoint: str | None = None,
 ) -> dict[str, Any]:
     """Trains a model, writing ``out_path`` (rewritten every epoch) and its curves (.png).
 
@@ -220,6 +223,15 @@ def train_perception(
     if backbone_weights:
         loaded = load_backbone_weights(model, backbone_weights)
         log(f"backbone weights from {backbone_weights}: {len(loaded)} tensors")
+    if init_checkpoint:
+        source = read_checkpoint(init_checkpoint, CHECKPOINT_KIND)
+        if source["config"] != model_config:
+            raise CheckpointError(
+                f"checkpoint {init_checkpoint} has config {source['config']}, this run "
+                f"{model_config}: --init-checkpoint needs the same network"
+            )
+        load_weights(init_checkpoint, model, source["state_dict"])
+        log(f"weights from {init_checkpoint}")
     model = model.to(dev)
     parameters = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.Adam(
@@ -270,6 +282,8 @@ def train_perception(
             images, points = train.images[chosen], train.points[chosen]
             if options.augment:
                 images, points = augment_batch(images, points, generator)
+            if options.appearance:
+                images = appearance_batch(images, generator)
             loss = levels_loss(model.levels(normalize_images(images.to(dev))), points.to(dev))
             if not torch.isfinite(loss):
                 raise FloatingPointError(f"training loss is {loss.item()} at epoch {epoch + 1}")
@@ -316,6 +330,7 @@ def train_perception(
                     "validation_images": len(val),
                     "workspace_m": workspace,
                     "backbone_weights": backbone_weights,
+                    "init_checkpoint": init_checkpoint,
                 },
             },
         )
