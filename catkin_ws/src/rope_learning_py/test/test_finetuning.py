@@ -216,6 +216,33 @@ def test_finetune_and_evaluation_tools_end_to_end(sequences, tmp_path):
     assert other.returncode == 1 and "remove the file" in other.stderr
     nothing = rosrun("rope_learning_py", "finetune_perception", "--checkpoint", MODEL, "--out", out)
     assert nothing.returncode != 0
+    # batch_norm mode: the weights stay, the batch norms' statistics are the new frames'.
+    bn_out = tmp_path / "bn.pt"
+    bn = rosrun(
+        "rope_learning_py",
+        "finetune_perception",
+        "--checkpoint",
+        MODEL,
+        "--sequences",
+        sequences,
+        "--out",
+        bn_out,
+        "--mode",
+        "batch_norm",
+        "--epochs",
+        1,
+        "--threads",
+        1,
+        "--quiet",
+    )
+    assert bn.returncode == 0, bn.stderr
+    before = torch.load(MODEL, weights_only=True)["state_dict"]
+    after = torch.load(bn_out, weights_only=True)["state_dict"]
+    weights = [k for k in before if k.endswith("weight")]
+    stats = [k for k in before if k.endswith("running_mean")]
+    assert weights and stats
+    assert all(torch.equal(before[k], after[k]) for k in weights)
+    assert any(not torch.allclose(before[k], after[k]) for k in stats)
     # eval_finetune: one JSON line with both models, the table and plots.
     evaluated = rosrun(
         "rope_learning_py",

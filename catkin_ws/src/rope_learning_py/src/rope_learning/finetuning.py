@@ -15,6 +15,9 @@ threshold means the same on every image.
 Algorithm 1, per batch of ``pairs_per_batch`` units (a unit is a pair of neighbouring frames of a
 sequence, or one photo): S = Net(I), L_i as above.
 
+- ``batch_norm`` mode: no gradient step at all; only the batch-norm recalibration on the training
+  images that ends every epoch of every mode (the label-free adaptation the other modes also get,
+  as a baseline of its own).
 - ``image_loss`` mode: every sample contributes L_i (no curriculum).
 - ``curriculum``: samples with L_i below the threshold contribute L_i; the rest are skipped.
 - ``curriculum_temporal``: as ``curriculum``, and in a pair with one frame below and one above
@@ -62,7 +65,7 @@ from rope_learning.perception_training import (
 )
 from rope_learning.training_run import options_from_dict, resume_run
 
-MODES = ("image_loss", "curriculum", "curriculum_temporal")
+MODES = ("batch_norm", "image_loss", "curriculum", "curriculum_temporal")
 
 
 @dataclass
@@ -391,6 +394,8 @@ def finetune_perception(
             mininterval=5.0,
         )
         for step in bar:
+            if options.mode == "batch_norm":
+                break
             units = [train.units[k] for k in order[step * per_batch : (step + 1) * per_batch]]
             frames = [i for u in units for i in u]
             images = train.images[frames]
@@ -438,7 +443,7 @@ def finetune_perception(
             "skipped_batches": skipped_batches,
             "epoch_s": time.monotonic() - began,
         }
-        if options.mode != "image_loss":
+        if options.mode in ("curriculum", "curriculum_temporal"):
             if totals["effective"] > best_effective:
                 best_effective, stall = totals["effective"], 0
             else:

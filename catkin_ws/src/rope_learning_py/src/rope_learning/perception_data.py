@@ -135,6 +135,24 @@ def appearance_batch(images: torch.Tensor, generator: torch.Generator) -> torch.
     def uniform(low, high, *shape):
         return low + (high - low) * torch.rand(*shape, generator=generator)
 
+    def smooth_field(cells: int) -> torch.Tensor:
+        grid = torch.rand(count, 1, cells, cells, generator=generator) * 2.0 - 1.0
+        field = torch.nn.functional.interpolate(
+            grid, size=(IMAGE_SIZE, IMAGE_SIZE), mode="bicubic", align_corners=False
+        )
+        return field[:, 0, :, :, None]  # (B, H, W, 1)
+
+    rope = (images[..., 0].int() - images[..., 1].int() > 60)[..., None]  # (B, H, W, 1)
+    base = images.float() / 255.0
+    brightness = base[..., :1]
+    second = uniform(0.0, 1.0, count, 1, 1, 3) * brightness
+    two_tone = (torch.rand(count, generator=generator) < 0.5)[:, None, None, None]
+    patches = smooth_field(10) > 0
+    base = torch.where(rope & two_tone & patches, second, base)
+    texture = uniform(0.0, 0.3, count, 1, 1, 1) * smooth_field(6)
+    base = (base * (1.0 + texture)).clamp(0.0, 1.0)
+    images = base.mul(255.0).round().to(torch.uint8)
+
     perms = [torch.randperm(3, generator=generator).tolist() for _ in range(count)]
     x = torch.stack([images[i][..., perms[i]] for i in range(count)]).float() / 255.0
     negative = torch.rand(count, generator=generator) < 0.25

@@ -295,7 +295,13 @@ def train_perception(
             losses.append(loss.item())
             if step % 20 == 0:
                 bar.set_postfix(loss=f"{np.mean(losses[-20:]):.5f}")
-        recalibrate_batch_norm(model, train.images[order[: 50 * options.batch_size]])
+        calibration = train.images[order[: 50 * options.batch_size]]
+        if options.appearance:
+            # The statistics of what the network is trained to see, not of the plain renders
+            # alone: with plain-render statistics, eval-mode predictions on other scenes broke
+            # (0.29 m RMS on real-domain frames, 0.16 m with their own statistics).
+            calibration = appearance_batch(calibration, generator)
+        recalibrate_batch_norm(model, calibration)
         val_metrics = perception_metrics(predict(model, val.images), val.points, workspace)
         train_metrics = perception_metrics(predict(model, probe.images), probe.points, workspace)
         metrics = {

@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Reproduces the finetuning ablation (paper Fig. 4), the threshold sweep (Appendix VI-B), the photo
+# experiment and models/perception_real_cpu.pt: data, the appearance-augmented pretraining,
+# finetuning (resumable: run it again after an interruption), evaluation.
+#   bash catkin_ws/src/rope_learning_py/scripts/finetune_experiments.sh   (from the repository root)
+# Two finetuning runs go side by side, one thread each.
+set -euo pipefail
+cfg=catkin_ws/src/rope_learning_py/config
+runs=runs/finetune
+photos=${PHOTOS:-../shared/data/real_ropes_mbest_s1}
+mkdir -p data/finetune "$runs" runs/perception
+gen() { [ -e "$2" ] || rosrun panda_bullet_sim generate_dataset --kind dynamics --domain real --steps 20 --count "$1" --shard-size "$1" --seed "$3" --out "$2"; }
+gen 60 data/finetune/real_sequences_train.h5 5001
+gen 12 data/finetune/real_sequences_test.h5 6001
+gen 6 data/finetune/real_sequences_val.h5 6501
+# Pretraining: models/perception_cpu.pt continued on the plain renders with the appearance
+# augmentation (no real-domain image, no label from it).
+rosrun rope_learning_py train_perception --config "$cfg/perception_cpu.yaml" --data data/perception.h5 \
+  --out runs/perception/perception_cpu_appearance.pt --init-checkpoint models/perception_cpu.pt \
+  --appearance --epochs 5 --learning-rate 0.0003 --threads 2
+pre=runs/perception/perception_cpu_appearance.pt
+ft() {  # name, extra finetune_perception arguments
+  local name=$1; shift
+  rosrun rope_learning_py finetune_perception --config "$cfg/finetune_cpu.yaml" --checkpoint "$pre" \
+    --out "$runs/$name.pt" --threads 1 --quiet "$@" > "$runs/$name.log" 2>&1
+}
+seq=(--sequences data/finetune/real_sequences_train.h5 --limit-sequences 40 --validation data/finetune/real_sequences_val.h5)
+ft batch_norm "${seq[@]}" --mode batch_norm --epochs 1
+ft image_loss "${seq[@]}" --mode image_loss & ft curriculum "${seq[@]}" --mode curriculum & wait
+ft curriculum_temporal "${seq[@]}" --mode curriculum_temporal & ft temporal_q05 "${seq[@]}" --quantile 0.05 & wait
+ft temporal_q20 "${seq[@]}" --quantile 0.20 & ft temporal_q40 "${seq[@]}" --quantile 0.40 & wait
+rosrun rope_learning_py eval_finetune --data data/finetune/real_sequences_test.h5 --out "$runs/eval" \
+  --model "pretrained=$pre" --model "batch_norm=$runs/batch_norm.pt" --model "image_loss=$runs/image_loss.pt" --model "curriculum=$runs/curriculum.pt" \
+  --model "curriculum_temporal=$runs/curriculum_temporal.pt" --model "q05=$runs/temporal_q05.pt" \
+  --model "q20=$runs/temporal_q20.pt" --model "q40=$runs/temporal_q40.pt" --json | tee "$runs/eval.json"
+# Photos: finetuned on four of every five, evaluated on the fifth.
+ft photos_train --photos "$photos" --photo-split train --mode curriculum --epochs 12 --pairs-per-batch 12 & wait
+rosrun rope_learning_py eval_photo_perception --photos "$photos" --split heldout --refine --out "$runs/photos_eval" \
+  --model "pretrained=$pre" --model "finetuned=$runs/photos_train.pt" --json | tee "$runs/photos_eval.json"
+# The shipped model: the real-domain sequences and all 70 photos.
+ft perception_real_cpu --sequences data/finetune/real_sequences_train.h5 --photos "$photos" --photo-split all
+rosrun rope_learning_py export_checkpoint --kind perception "$runs/perception_real_cpu.pt" models/perception_real_cpu.pt
+cp "$runs/perception_real_cpu.json" "$runs/perception_real_cpu.png" models/
