@@ -26,18 +26,20 @@ ft() {  # name, extra finetune_perception arguments
 }
 seq=(--sequences data/finetune/real_sequences_train.h5 --limit-sequences 40 --validation data/finetune/real_sequences_val.h5)
 ft batch_norm "${seq[@]}" --mode batch_norm --epochs 1
-ft image_loss "${seq[@]}" --mode image_loss & ft curriculum "${seq[@]}" --mode curriculum & wait
-ft curriculum_temporal "${seq[@]}" --mode curriculum_temporal & ft temporal_q05 "${seq[@]}" --quantile 0.05 & wait
-ft temporal_q20 "${seq[@]}" --quantile 0.20 & ft temporal_q40 "${seq[@]}" --quantile 0.40 & wait
+lane_a() { ft image_loss "${seq[@]}" --mode image_loss; ft curriculum_temporal "${seq[@]}"; ft temporal_q20 "${seq[@]}" --quantile 0.20; }
+lane_b() { ft curriculum "${seq[@]}" --mode curriculum; ft temporal_q05 "${seq[@]}" --quantile 0.05; ft temporal_q40 "${seq[@]}" --quantile 0.40; }
+lane_a & lane_b & wait
 rosrun rope_learning_py eval_finetune --data data/finetune/real_sequences_test.h5 --out "$runs/eval" \
   --model "pretrained=$pre" --model "batch_norm=$runs/batch_norm.pt" --model "image_loss=$runs/image_loss.pt" --model "curriculum=$runs/curriculum.pt" \
   --model "curriculum_temporal=$runs/curriculum_temporal.pt" --model "q05=$runs/temporal_q05.pt" \
   --model "q20=$runs/temporal_q20.pt" --model "q40=$runs/temporal_q40.pt" --json | tee "$runs/eval.json"
-# Photos: finetuned on four of every five, evaluated on the fifth.
-ft photos_train --photos "$photos" --photo-split train --mode curriculum --epochs 12 --pairs-per-batch 12 & wait
+# Photos: finetuned on four of every five, evaluated on the fifth; beside it, the shipped model:
+# the real-domain sequences and all 70 photos.
+ft photos_train --photos "$photos" --photo-split train --mode curriculum --epochs 12 --pairs-per-batch 12 &
+ft perception_real_cpu --sequences data/finetune/real_sequences_train.h5 --photos "$photos" --photo-split all &
+wait
 rosrun rope_learning_py eval_photo_perception --photos "$photos" --split heldout --refine --out "$runs/photos_eval" \
-  --model "pretrained=$pre" --model "finetuned=$runs/photos_train.pt" --json | tee "$runs/photos_eval.json"
-# The shipped model: the real-domain sequences and all 70 photos.
-ft perception_real_cpu --sequences data/finetune/real_sequences_train.h5 --photos "$photos" --photo-split all
+  --model "pretrained=$pre" --model "finetuned=$runs/photos_train.pt" \
+  --model "shipped=$runs/perception_real_cpu.pt" --json | tee "$runs/photos_eval.json"
 rosrun rope_learning_py export_checkpoint --kind perception "$runs/perception_real_cpu.pt" models/perception_real_cpu.pt
 cp "$runs/perception_real_cpu.json" "$runs/perception_real_cpu.png" models/
