@@ -3,7 +3,7 @@
 # training samples before finetuning, relaxed by 0.98 after 2 epochs without more effective
 # samples. The mode and the quantile are set per variant on the command line.
 finetune:
-  epochs: 4
+  epochs: 3
   pairs_per_batch: 24
   learning_rate: 0.0002
   mode: curriculum_temporal

@@ -24,7 +24,7 @@ ft() {  # name, extra finetune_perception arguments
   rosrun rope_learning_py finetune_perception --config "$cfg/finetune_cpu.yaml" --checkpoint "$pre" \
     --out "$runs/$name.pt" --threads 1 --quiet "$@" > "$runs/$name.log" 2>&1
 }
-seq=(--sequences data/finetune/real_sequences_train.h5 --limit-sequences 40 --validation data/finetune/real_sequences_val.h5)
+seq=(--sequences data/finetune/real_sequences_train.h5 --limit-sequences 30 --validation data/finetune/real_sequences_val.h5)
 ft batch_norm "${seq[@]}" --mode batch_norm --epochs 1
 lane_a() { ft image_loss "${seq[@]}" --mode image_loss; ft curriculum_temporal "${seq[@]}"; ft temporal_q20 "${seq[@]}" --quantile 0.20; }
 lane_b() { ft curriculum "${seq[@]}" --mode curriculum; ft temporal_q05 "${seq[@]}" --quantile 0.05; ft temporal_q40 "${seq[@]}" --quantile 0.40; }

@@ -80,6 +80,11 @@ class FinetuneOptions:
     temporal_weight: float = 0.01  # per pixel^2 of mean squared point distance
     sigma_px: float = 2.0
     loss: str = "gmm"
+    # The refiner clips dL/dP so that covered background-coloured pixels exert no force (an
+    # occluder is not pushed away). Over thousands of network updates that lets chains grow over
+    # the background for free: with clipping, chains came out 1.6-3 times the rope's length in
+    # zigzags. Finetuning uses the unclipped gradient; the curriculum keeps the occluded frames out.
+    clip_occlusion: bool = False
     augment: bool = True  # the same symmetry of the square for both frames of a pair
     grad_clip: float = 5.0
     seed: int = 0
@@ -222,7 +227,12 @@ def per_image_loss(
     """L_i (B,) for uint8 images (B, 224, 224, 3) and normalised points (B, 65, 2), differentiable
     with respect to the points: (image loss + chain regulariser) / rendered rope mass."""
     px = to_pixels(points)
-    loss_options = ImageLossOptions(kind=options.loss, sigma_px=options.sigma_px, radius_sigmas=4.0)
+    loss_options = ImageLossOptions(
+        kind=options.loss,
+        sigma_px=options.sigma_px,
+        radius_sigmas=4.0,
+        clip_occlusion=options.clip_occlusion,
+    )
     total = image_loss(images, px, loss_options) + chain_regularizer(px, RefinerOptions())
     length = (px[:, 1:] - px[:, :-1]).norm(dim=-1).sum(1).detach().clamp(min=1.0)
     return total / (options.sigma_px * math.sqrt(math.pi) * length)
