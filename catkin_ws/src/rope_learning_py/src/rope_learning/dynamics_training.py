@@ -39,7 +39,7 @@ from rope_learning.dynamics_data import (
 from rope_learning.dynamics_features import apply_planar_transform, random_planar_transform
 from rope_learning.dynamics_models import CHECKPOINT_KIND, build_dynamics_model
 from rope_learning.dynamics_rollout import deviations, rollout
-from rope_learning.training_run import cosine_learning_rate, options_from_dict, resume_run
+from rope_learning.training_run import cosine_learning_rate, options_from_dict, resume_or_start
 
 CM = 0.01
 
@@ -230,19 +230,17 @@ def train_dynamics(
         parameters, lr=options.learning_rate, weight_decay=options.weight_decay
     )
     options_dict = dataclasses.asdict(options)
-    history: list[dict[str, float]] = []
-    start_epoch = 0
-    if resume and out_path.exists():
-        history, start_epoch = resume_run(
-            out_path,
-            CHECKPOINT_KIND,
-            model_config,
-            options_dict,
-            model,
-            optimizer,
-            options.epochs,
-            log,
-        )
+    history, start_epoch = resume_or_start(
+        resume,
+        out_path,
+        CHECKPOINT_KIND,
+        model_config,
+        options_dict,
+        model,
+        optimizer,
+        options.epochs,
+        log,
+    )
     windows = train_data.windows(options.rollout_steps)
     whole_batches = len(windows) // options.batch_size if options.compile else None
     steps_per_epoch = (

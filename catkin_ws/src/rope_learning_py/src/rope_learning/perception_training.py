@@ -46,7 +46,7 @@ from rope_learning.perception_model import (
     orient_like,
     perception_config,
 )
-from rope_learning.training_run import cosine_learning_rate, options_from_dict, resume_run
+from rope_learning.training_run import cosine_learning_rate, options_from_dict, resume_or_start
 
 CHECKPOINT_KIND = "perception"
 
@@ -238,19 +238,17 @@ def train_perception(
         parameters, lr=options.learning_rate, weight_decay=options.weight_decay
     )
     options_dict = dataclasses.asdict(options)
-    history: list[dict[str, float]] = []
-    start_epoch = 0
-    if resume and out_path.exists():
-        history, start_epoch = resume_run(
-            out_path,
-            CHECKPOINT_KIND,
-            model_config,
-            options_dict,
-            model,
-            optimizer,
-            options.epochs,
-            log,
-        )
+    history, start_epoch = resume_or_start(
+        resume,
+        out_path,
+        CHECKPOINT_KIND,
+        model_config,
+        options_dict,
+        model,
+        optimizer,
+        options.epochs,
+        log,
+    )
     steps_per_epoch = math.ceil(len(train) / options.batch_size)
     total_steps = steps_per_epoch * options.epochs
     log(

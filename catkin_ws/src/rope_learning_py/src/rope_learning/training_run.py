@@ -66,3 +66,23 @@ def resume_run(
     start_epoch = int(payload["epoch"])
     log(f"resuming {out_path} after epoch {start_epoch} of {total_epochs}")
     return list(payload.get("history", [])), start_epoch
+
+
+def resume_or_start(
+    resume: bool,
+    out_path: pathlib.Path,
+    kind: str,
+    model_config: dict[str, Any],
+    options: dict[str, Any],
+    model: torch.nn.Module,
+    optimizer: torch.optim.Optimizer,
+    total_epochs: int,
+    log: Callable[[str], None],
+) -> tuple[list[dict[str, float]], int]:
+    """``resume_run`` when ``resume`` is set and ``out_path`` exists; else a fresh start
+    ([], 0)."""
+    if resume and out_path.exists():
+        return resume_run(
+            out_path, kind, model_config, options, model, optimizer, total_epochs, log
+        )
+    return [], 0
