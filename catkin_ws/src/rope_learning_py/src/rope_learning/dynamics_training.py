@@ -39,7 +39,7 @@ from rope_learning.dynamics_data import (
 from rope_learning.dynamics_features import apply_planar_transform, random_planar_transform
 from rope_learning.dynamics_models import CHECKPOINT_KIND, build_dynamics_model
 from rope_learning.dynamics_rollout import deviations, rollout
-from rope_learning.training_run import cosine_learning_rate, options_from_dict, resume_or_start
+from rope_learning.training_run import cosine_learning_rate, options_from_dict, resume_run
 
 CM = 0.01
 
@@ -230,8 +230,7 @@ def train_dynamics(
         parameters, lr=options.learning_rate, weight_decay=options.weight_decay
     )
     options_dict = dataclasses.asdict(options)
-    history, start_epoch = resume_or_start(
-        resume,
+    history, start_epoch = resume_run(
         out_path,
         CHECKPOINT_KIND,
         model_config,
@@ -240,6 +239,7 @@ def train_dynamics(
         optimizer,
         options.epochs,
         log,
+        resume=resume,
     )
     windows = train_data.windows(options.rollout_steps)
     whole_batches = len(windows) // options.batch_size if options.compile else None

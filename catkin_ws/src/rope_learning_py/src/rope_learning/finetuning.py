@@ -63,7 +63,7 @@ from rope_learning.perception_training import (
     predict,
     recalibrate_batch_norm,
 )
-from rope_learning.training_run import options_from_dict, resume_or_start
+from rope_learning.training_run import options_from_dict, resume_run
 
 MODES = ("batch_norm", "image_loss", "curriculum", "curriculum_temporal")
 
@@ -361,8 +361,7 @@ def finetune_perception(
     # The learning rate is constant, so more epochs continue a run rather than change it: the
     # epoch count is left out of what a resume must match.
     options_dict = {k: v for k, v in dataclasses.asdict(options).items() if k != "epochs"}
-    history, start_epoch = resume_or_start(
-        resume,
+    history, start_epoch = resume_run(
         out_path,
         CHECKPOINT_KIND,
         model_config,
@@ -371,6 +370,7 @@ def finetune_perception(
         optimizer,
         options.epochs,
         log,
+        resume=resume,
     )
     if history:
         threshold = float(history[-1]["next_threshold"])

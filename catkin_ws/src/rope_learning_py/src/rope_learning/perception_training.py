@@ -46,7 +46,7 @@ from rope_learning.perception_model import (
     orient_like,
     perception_config,
 )
-from rope_learning.training_run import cosine_learning_rate, options_from_dict, resume_or_start
+from rope_learning.training_run import cosine_learning_rate, options_from_dict, resume_run
 
 CHECKPOINT_KIND = "perception"
 
@@ -238,8 +238,7 @@ def train_perception(
         parameters, lr=options.learning_rate, weight_decay=options.weight_decay
     )
     options_dict = dataclasses.asdict(options)
-    history, start_epoch = resume_or_start(
-        resume,
+    history, start_epoch = resume_run(
         out_path,
         CHECKPOINT_KIND,
         model_config,
@@ -248,6 +247,7 @@ def train_perception(
         optimizer,
         options.epochs,
         log,
+        resume=resume,
     )
     steps_per_epoch = math.ceil(len(train) / options.batch_size)
     total_steps = steps_per_epoch * options.epochs

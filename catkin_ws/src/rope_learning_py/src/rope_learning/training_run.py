@@ -49,10 +49,14 @@ def resume_run(
     optimizer: torch.optim.Optimizer,
     total_epochs: int,
     log: Callable[[str], None],
+    resume: bool = True,
 ) -> tuple[list[dict[str, float]], int]:
     """Loads the weights, optimizer state and history of the run that wrote ``out_path`` and
     returns (history, finished epochs); a checkpoint of another config or options is refused.
-    Options that change only the speed (``RESUME_IGNORED_OPTIONS``: the CPU threads) may differ."""
+    Options that change only the speed (``RESUME_IGNORED_OPTIONS``: the CPU threads) may differ.
+    Without ``resume``, or with no file at ``out_path``, a fresh start: ([], 0)."""
+    if not (resume and out_path.exists()):
+        return [], 0
     payload = read_checkpoint(out_path, kind)
     saved_options = _results_affecting(payload.get("options"))
     if payload["config"] != model_config or saved_options != _results_affecting(options):
@@ -66,23 +70,3 @@ def resume_run(
     start_epoch = int(payload["epoch"])
     log(f"resuming {out_path} after epoch {start_epoch} of {total_epochs}")
     return list(payload.get("history", [])), start_epoch
-
-
-def resume_or_start(
-    resume: bool,
-    out_path: pathlib.Path,
-    kind: str,
-    model_config: dict[str, Any],
-    options: dict[str, Any],
-    model: torch.nn.Module,
-    optimizer: torch.optim.Optimizer,
-    total_epochs: int,
-    log: Callable[[str], None],
-) -> tuple[list[dict[str, float]], int]:
-    """``resume_run`` when ``resume`` is set and ``out_path`` exists; else a fresh start
-    ([], 0)."""
-    if resume and out_path.exists():
-        return resume_run(
-            out_path, kind, model_config, options, model, optimizer, total_epochs, log
-        )
-    return [], 0
