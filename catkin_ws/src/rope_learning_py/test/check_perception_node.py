@@ -42,8 +42,14 @@ class PerceptionNodeTest(unittest.TestCase):
             rospy.ServiceProxy("/sim/reset", ResetRope)(state=numpy_to_rope_state(rope)).success
         )
         truth = rope_state_to_numpy(self.topics.fresh("truth"))
-        self.topics.fresh("image")
+        image = self.topics.fresh("image")
+        # The estimate of that image or a later one: the node may still be working through a
+        # frame from before the reset (its estimate carries that frame's stamp).
+        deadline = time.monotonic() + 60.0
         coarse = self.topics.fresh("coarse")
+        while coarse.header.stamp < image.header.stamp:
+            self.assertLess(time.monotonic(), deadline, "no estimate of a frame after the reset")
+            coarse = self.topics.fresh("coarse")
         self.assertEqual(len(coarse.points), 65)
         self.assertEqual(coarse.header.frame_id, "table")
         estimate = rope_state_to_numpy(coarse)
