@@ -19,6 +19,7 @@ from rope_learning.perception_model import (
     load_backbone_weights,
     merge_segments,
     perception_config,
+    perturbed_coarse,
     region_frames,
     region_to_image,
     subsample,
@@ -112,6 +113,51 @@ def test_untrained_refinement_is_the_midpoint_subdivision_of_the_coarse_chain():
     torch.testing.assert_close(
         levels[-1][:, 1], 0.125 * coarse[:, 1] + 0.875 * coarse[:, 0], atol=1e-6, rtol=0
     )
+
+
+def test_levels_from_features_are_the_levels_of_the_image():
+    model = PerceptionNet(perception_config("coarse_to_fine", "cpu", **TINY)).eval()
+    image = torch.randn(2, 3, 224, 224)
+    coarse = 0.3 * torch.randn(2, 9, 2)
+    for start in (None, coarse):
+        direct = model.levels(image, start)
+        shared = model.levels_from_features(*model.backbone(image), start)
+        for a, b in zip(direct, shared, strict=True):
+            torch.testing.assert_close(a, b)
+
+
+def test_further_refinement_passes_start_from_the_last_chain():
+    model = PerceptionNet(perception_config("coarse_to_fine", "cpu", **TINY)).eval()
+    image = torch.randn(1, 3, 224, 224)
+    coarse = torch.stack([torch.linspace(-0.5, 0.5, 9), 0.2 * torch.linspace(-1, 1, 9) ** 2], -1)
+    # Untrained heads subdivide: a second pass from the 9 points of the first changes nothing.
+    once = model(image, coarse[None])
+    torch.testing.assert_close(model(image, coarse[None], passes=2), once, atol=1e-6, rtol=0)
+    with torch.no_grad():
+        model.refine_heads[0][-1].bias.fill_(0.05)  # now each pass moves the points
+    with torch.no_grad():
+        once = model(image, coarse[None])
+        twice = model(image, coarse[None], passes=2)
+        again = model(image, subsample(once, 9))
+    torch.testing.assert_close(twice, again, atol=1e-6, rtol=0)
+    assert float((twice - once).abs().max()) > 1e-3
+    with pytest.raises(ValueError, match="passes is 0"):
+        model(image, passes=0)
+
+
+def test_perturbed_coarse_moves_the_true_chain_by_the_asked_error():
+    truth = torch.stack([torch.linspace(-0.6, 0.6, 65), torch.zeros(65)], -1).expand(4000, -1, -1)
+    exact = perturbed_coarse(truth, 0.0, torch.Generator().manual_seed(0))
+    torch.testing.assert_close(exact, subsample(truth, 9), atol=0, rtol=0)
+    moved = perturbed_coarse(truth, 0.1, torch.Generator().manual_seed(0)) - subsample(truth, 9)
+    # Per coordinate: scale^2 (shift^2 + jitter^2) / 2 with scale ~ U(0, 0.1): variance 0.1^2 / 3.
+    per_coordinate = float(moved.pow(2).mean().sqrt())
+    assert per_coordinate == pytest.approx(0.1 / math.sqrt(3), rel=0.05)
+    # Half of it is one shift per chain: the points of a chain move together.
+    common = moved - moved.mean(1, keepdim=True)
+    assert float(common.pow(2).mean()) == pytest.approx(0.5 * per_coordinate**2 * 8 / 9, rel=0.1)
+    again = perturbed_coarse(truth, 0.1, torch.Generator().manual_seed(0)) - subsample(truth, 9)
+    torch.testing.assert_close(moved, again, atol=0, rtol=0)
 
 
 def test_direction_agnostic_loss_is_symmetric_and_zero_for_either_ordering():

@@ -23,6 +23,7 @@ training:
   batch_size: 8
   learning_rate: 0.001
   validation_shards: 1
+  refine_teacher_sigma_m: 0.03
 """
 
 
@@ -167,6 +168,23 @@ def test_eval_prints_one_json_line_and_writes_overlays(trained, dataset, tmp_pat
     assert text.returncode == 0 and "RMS" in text.stdout
     bad = rosrun("rope_learning_py", "eval_perception", "--checkpoint", dataset, "--data", dataset)
     assert bad.returncode == 1 and "cannot be read" in bad.stderr
+
+
+def test_eval_measures_the_tracking_mode(trained, dataset):
+    out, _, _ = trained
+
+    def tracking(error, *extra):
+        args = ["--checkpoint", out, "--data", dataset, "--json", "--tracking-error-m", error]
+        return rosrun("rope_learning_py", "eval_perception", *args, *extra)
+
+    near, far = tracking(0.0), tracking(0.5)
+    assert near.returncode == 0 and far.returncode == 0, near.stderr + far.stderr
+    near, far = json.loads(near.stdout), json.loads(far.stdout)
+    assert near["tracking_error_m"] == 0.0 and far["tracking_error_m"] == 0.5
+    assert far["rms_m"] > near["rms_m"]
+    assert json.loads(tracking(0.5, "--seed", 0).stdout)["rms_m"] == far["rms_m"]
+    bad = tracking(-0.1)
+    assert bad.returncode == 1 and "--tracking-error-m is -0.1" in bad.stderr
 
 
 def test_estimate_image_on_a_non_square_image(trained, tmp_path):

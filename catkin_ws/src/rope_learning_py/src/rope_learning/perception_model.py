@@ -279,7 +279,16 @@ class PerceptionNet(nn.Module):
 
     def levels(self, image: torch.Tensor, coarse: torch.Tensor | None = None) -> list[torch.Tensor]:
         """Every level's points; ``coarse`` (B, 9, 2) replaces the coarse head (tracking mode)."""
-        features, pooled = self.backbone(image)
+        return self.levels_from_features(*self.backbone(image), coarse)
+
+    def levels_from_features(
+        self,
+        features: list[torch.Tensor],
+        pooled: torch.Tensor,
+        coarse: torch.Tensor | None = None,
+    ) -> list[torch.Tensor]:
+        """:meth:`levels` on the backbone's outputs, so that one backbone pass can feed the coarse
+        head and, in training, refinements from other coarse chains too."""
         flat = pooled.flatten(1)
         if self.kind == "direct":
             return [self.direct_head(flat).reshape(-1, NUM_POINTS, 2)]
@@ -303,8 +312,21 @@ class PerceptionNet(nn.Module):
             levels.append(points)
         return levels
 
-    def forward(self, image: torch.Tensor, coarse: torch.Tensor | None = None) -> torch.Tensor:
-        return self.levels(image, coarse)[-1]
+    def forward(
+        self, image: torch.Tensor, coarse: torch.Tensor | None = None, passes: int = 1
+    ) -> torch.Tensor:
+        """The 65 points; with ``passes`` > 1 the refinement steps run again from the previous
+        pass's chain subsampled to 9 points (the tracking mode on the network's own estimate),
+        on the same backbone features."""
+        if passes < 1:
+            raise ValueError(f"passes is {passes}, expected at least 1")
+        features, pooled = self.backbone(image)
+        points = self.levels_from_features(features, pooled, coarse)[-1]
+        if self.kind == "coarse_to_fine":
+            for _ in range(passes - 1):
+                start = subsample(points, COARSE_POINTS)
+                points = self.levels_from_features(features, pooled, start)[-1]
+        return points
 
 
 def subsample(points: torch.Tensor, count: int) -> torch.Tensor:
@@ -335,6 +357,22 @@ def levels_loss(levels: list[torch.Tensor], target: torch.Tensor) -> torch.Tenso
     for points in levels:
         total = total + direction_agnostic_sq(points, subsample(target, points.shape[1])).mean()
     return total / len(levels)
+
+
+def perturbed_coarse(
+    points: torch.Tensor, sigma: float, generator: torch.Generator | None = None
+) -> torch.Tensor:
+    """The true chain (B, 65, 2) subsampled to the coarse 9 points and moved the way a
+    prediction is off: per sample an error scale drawn uniformly in [0, ``sigma``], half of its
+    variance a shift of the whole chain and half independent per point (normalised units). For
+    training the refinement steps on coarse chains other than the coarse head's own, and for
+    measuring the tracking mode."""
+    coarse = subsample(points, COARSE_POINTS)
+    batch = len(points)
+    scale = sigma * torch.rand(batch, 1, 1, generator=generator) / 2**0.5
+    shift = torch.randn(batch, 1, 2, generator=generator)
+    jitter = torch.randn(batch, COARSE_POINTS, 2, generator=generator)
+    return coarse + (scale * (shift + jitter)).to(points)
 
 
 def load_backbone_weights(model: PerceptionNet, path: str) -> list[str]:
@@ -395,6 +433,7 @@ __all__ = [
     "normalize_images",
     "orient_like",
     "perception_config",
+    "perturbed_coarse",
     "region_frames",
     "region_to_image",
     "subsample",

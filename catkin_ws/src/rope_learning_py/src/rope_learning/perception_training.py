@@ -45,6 +45,7 @@ from rope_learning.perception_model import (
     normalize_images,
     orient_like,
     perception_config,
+    perturbed_coarse,
 )
 from rope_learning.training_run import cosine_learning_rate, options_from_dict, resume_run
 
@@ -64,6 +65,11 @@ class PerceptionTrainOptions:
     augment: bool = True
     appearance: bool = False  # appearance_batch on top of the symmetries
     grad_clip: float = 5.0
+    # Teacher-forced refinement: besides the coarse head's own chain, the refinement steps also
+    # start from the true chain moved by up to this error (metres, perturbed_coarse), their loss
+    # added with the weight below. 0: off (the shipped models before it).
+    refine_teacher_sigma_m: float = 0.0
+    refine_teacher_weight: float = 1.0
     seed: int = 0
     threads: int = 0  # 0: torch's default
 
@@ -97,8 +103,10 @@ def predict(
     images: torch.Tensor,
     batch_size: int = 64,
     coarse: torch.Tensor | None = None,
+    passes: int = 1,
 ) -> torch.Tensor:
-    """65 points (N, 65, 2), normalised, for uint8 images (N, 224, 224, 3)."""
+    """65 points (N, 65, 2), normalised, for uint8 images (N, 224, 224, 3); ``passes`` as
+    :meth:`PerceptionNet.forward`."""
     was_training = model.training
     model.eval()
     device = next(model.parameters()).device
@@ -106,7 +114,7 @@ def predict(
     for first in range(0, len(images), batch_size):
         batch = normalize_images(images[first : first + batch_size].to(device))
         seed = None if coarse is None else coarse[first : first + batch_size].to(device)
-        out.append(model(batch, seed).cpu())
+        out.append(model(batch, seed, passes).cpu())
     model.train(was_training)
     return torch.cat(out) if out else torch.empty(0, 65, 2)
 
@@ -282,7 +290,14 @@ def train_perception(
                 images, points = augment_batch(images, points, generator)
             if options.appearance:
                 images = appearance_batch(images, generator)
-            loss = levels_loss(model.levels(normalize_images(images.to(dev))), points.to(dev))
+            features, pooled = model.backbone(normalize_images(images.to(dev)))
+            points = points.to(dev)
+            loss = levels_loss(model.levels_from_features(features, pooled), points)
+            if options.refine_teacher_sigma_m > 0 and model.kind == "coarse_to_fine":
+                sigma = options.refine_teacher_sigma_m * 2.0 / workspace  # normalised units
+                start = perturbed_coarse(points.cpu(), sigma, generator).to(dev)
+                taught = model.levels_from_features(features, pooled, start)[1:]
+                loss = loss + options.refine_teacher_weight * levels_loss(taught, points)
             if not torch.isfinite(loss):
                 raise FloatingPointError(f"training loss is {loss.item()} at epoch {epoch + 1}")
             optimizer.zero_grad(set_to_none=True)
