@@ -187,6 +187,23 @@ def test_eval_measures_the_tracking_mode(trained, dataset):
     assert bad.returncode == 1 and "--tracking-error-m is -0.1" in bad.stderr
 
 
+def test_eval_tracking_compares_checkpoints_with_the_given_chain(trained, dataset, tmp_path):
+    out, _, _ = trained
+    plot = tmp_path / "tracking.png"
+    args = ["--checkpoint", f"tiny={out}", "--data", dataset, "--errors-m", 0, 0.05]
+    result = rosrun("rope_learning_py", "eval_tracking", *args, "--plot", plot, "--json")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["images"] == 24 and set(report["results"]) == {"tiny", "given chain"}
+    given = report["results"]["given chain"]
+    assert [r["error_m"] for r in given] == [0, 0.05]
+    # The exact chain, interpolated, is off only by the rope's curvature between its 9 points.
+    assert 0 < given[0]["rms_m"] < 0.02 < given[1]["rms_m"]
+    assert plot.stat().st_size > 0
+    bad = rosrun("rope_learning_py", "eval_tracking", *args[:4], "--errors-m", -0.01)
+    assert bad.returncode == 1 and "--errors-m has [-0.01]" in bad.stderr
+
+
 def test_estimate_image_on_a_non_square_image(trained, tmp_path):
     out, _, _ = trained
     image = np.full((300, 420, 3), 255, np.uint8)
