@@ -1,7 +1,7 @@
-# train_dynamics --config, phase 3 of the shipped models/dynamics_cpu.pt: from the phase-2 weights
-# (--init, dynamics_cpu_rollout.yaml) continued first with 20-step rollouts
-# (dynamics_cpu_rollout20.yaml), then with this: the loss over 50-step open-loop rollouts through
-# the recorded actions, the horizon the evaluation reports.
+# train_dynamics --config, phase 3b of the shipped models/dynamics_cpu.pt: from the phase-3a weights
+# (--init, dynamics_cpu_rollout20.yaml), the loss over 50-step open-loop rollouts through the
+# recorded actions, the horizon the evaluation reports (phase 3c,
+# dynamics_cpu_rollout50_distance.yaml, follows).
 model:
   model: bilstm
   preset: cpu

@@ -22,34 +22,36 @@ rosrun panda_bullet_sim generate_dataset --kind dynamics --count 3000 --steps 10
 rosrun panda_bullet_sim generate_dataset --kind dynamics --count 300 --steps 100 --no-images \
   --jobs 2 --seed 1001 --out "$DATA/dynamics_test.h5"
 
-# Every learned model, the same recipe: phase 1 with the one-step loss, phase 2 with the 6-step
-# rollout loss, phases 3a and 3b with 20- and then 50-step rollouts, each from the weights of the
-# phase before. MODEL, OUT and extra flags for every phase.
-four_phases() {
-  local model=$1 out=$2
-  shift 2
+# The recipe: phase 1 with the one-step loss, phase 2 with the 6-step rollout loss, phases 3a and
+# 3b with 20- and then 50-step rollouts, 3c with 50-step rollouts and the distance loss, each from
+# the weights of the phase before. MODEL, OUT, the last phase and extra flags for every phase.
+phases() {
+  local model=$1 out=$2 last=$3
+  shift 3
   rosrun rope_learning_py train_dynamics --config "$CONFIGS/dynamics_cpu.yaml" --model "$model" \
     --data "$DATA/dynamics.h5" --out "$RUNS/${model}_one_step.pt" "$@"
   local previous="$RUNS/${model}_one_step.pt" phase
-  for phase in rollout rollout20 rollout50; do
+  for phase in rollout rollout20 rollout50 rollout50_distance; do
     local target="$RUNS/${model}_${phase}.pt"
-    [[ $phase == rollout50 ]] && target=$out
+    [[ $phase == "$last" ]] && target=$out
     rosrun rope_learning_py train_dynamics --config "$CONFIGS/dynamics_cpu_${phase}.yaml" \
       --model "$model" --init "$previous" --data "$DATA/dynamics.h5" --out "$target" "$@"
     previous=$target
+    [[ $phase == "$last" ]] && break
   done
 }
 
-step "bi-LSTM, cpu preset (the shipped model)"
-four_phases bilstm models/dynamics_cpu.pt
+step "bi-LSTM, cpu preset (the shipped model), all phases"
+phases bilstm models/dynamics_cpu.pt rollout50_distance
 step "MLP baseline, the same recipe"
-four_phases mlp "$RUNS/mlp.pt"
-step "graph-network baseline: 3 epochs of 250 steps in each phase (its steps cost 3 times more)"
-four_phases chain_graph "$RUNS/chain_graph.pt" --epochs 3 --steps-per-epoch 250
+phases mlp "$RUNS/mlp.pt" rollout50_distance
+step "graph-network baseline: phases 1 and 2, 3 epochs of 250 steps each (its steps cost 3 times more)"
+phases chain_graph "$RUNS/chain_graph.pt" rollout --epochs 3 --steps-per-epoch 250
 
 step "evaluation on the held-out sequences, horizon 50 (the plot without the phase-1 model, which diverges)"
 rosrun rope_learning_py eval_dynamics --checkpoint bilstm=models/dynamics_cpu.pt \
-  "bilstm_rollout6=$RUNS/bilstm_rollout.pt" "mlp=$RUNS/mlp.pt" "chain_graph=$RUNS/chain_graph.pt" \
+  "bilstm_rollout6=$RUNS/bilstm_rollout.pt" "mlp=$RUNS/mlp.pt" "mlp_rollout6=$RUNS/mlp_rollout.pt" \
+  "chain_graph=$RUNS/chain_graph.pt" \
   --data "$DATA/dynamics_test.h5" --horizon 50 --csv "$RUNS/eval_h50.csv" \
   --plot "$RUNS/eval_h50.png" | tee "$RUNS/eval_h50.txt"
 rosrun rope_learning_py eval_dynamics --checkpoint "bilstm_one_step=$RUNS/bilstm_one_step.pt" \
