@@ -9,10 +9,17 @@ if [ ! -x "$_rope_root/.venv/bin/python" ] || [ ! -f "$_rope_root/catkin_ws/deve
 fi
 # The ROS and venv scripts read unset variables: let them, also from a `set -u` script.
 case $- in *u*) _rope_nounset=1; set +u ;; *) _rope_nounset=0 ;; esac
-# shellcheck disable=SC1091
-source "$_rope_root/.venv/bin/activate"
-# shellcheck disable=SC1091
-source "$_rope_root/catkin_ws/devel/setup.bash"
+# Sourced without the caller's arguments: catkin's setup script hands its arguments to
+# _setup_util.py, so a script's own --help would have printed that tool's usage instead.
+_rope_source() {
+  local file=$1
+  set --
+  # shellcheck disable=SC1090
+  source "$file"
+}
+_rope_source "$_rope_root/.venv/bin/activate"
+_rope_source "$_rope_root/catkin_ws/devel/setup.bash"
+unset -f _rope_source
 export ROPE_STACK_ROOT="$_rope_root"
 export ROS_PYTHON_VERSION=3
 [ "$_rope_nounset" -eq 0 ] || set -u

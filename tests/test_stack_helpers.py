@@ -175,3 +175,36 @@ echo "idle returned $?"
     log = (tmp_path / "logs" / "relay.log").read_text()
     assert "~marker_width_m is -1.0, expected a positive width" in log, log
     assert not master_online(port)
+
+
+def test_a_second_node_of_a_running_name_is_refused_and_the_first_keeps_running(tmp_path):
+    port = free_port()
+    first = start_script(
+        """
+stack_start_master 20
+stack_start_node relay rope_common rope_state_relay rope_state_out:=/rope/state
+stack_wait_topic /rope/state 20
+echo READY
+stack_idle
+""",
+        tmp_path / "first",
+        port,
+    )
+    read_until(first, "READY", 60)
+    relay = recorded_pids(tmp_path / "first")["relay"]
+    second = start_script(
+        """
+stack_start_master 20
+stack_start_node relay rope_common rope_state_relay || exit 4
+echo STARTED
+""",
+        tmp_path / "second",
+        port,
+    )
+    output = finish(second, tmp_path / "second", 60)
+    assert second.returncode == 4, output
+    assert "a node /relay is already running" in output and "STARTED" not in output
+    assert alive(relay)
+    os.killpg(first.pid, signal.SIGINT)
+    finish(first, tmp_path / "first", 60)
+    assert not alive(relay)

@@ -1,18 +1,23 @@
 #!/usr/bin/env python3
-"""Wait until the ROS master, a topic (a publisher of it) or a service is registered.
+"""Wait until the ROS master, a topic (a publisher of it), a service or a live node is there.
 
     ros_wait.py master [--timeout S]
     ros_wait.py topic NAME [--timeout S]
     ros_wait.py service NAME [--timeout S]
+    ros_wait.py node NAME [--timeout S]
 
 Exits 0 as soon as it is there, 1 with a message naming what was missing after the timeout.
-Used by scripts/lib/stack.sh; polls the master's XML-RPC API, no node is created.
+A node counts when the master has it and it answers at its URI (a node killed without
+unregistering stays at the master). Used by scripts/lib/stack.sh; polls the XML-RPC APIs, no node
+is created.
 """
 
 import argparse
 import os
+import socket
 import sys
 import time
+import xmlrpc.client
 
 import rosgraph
 
@@ -22,6 +27,20 @@ def present(master: rosgraph.Master, kind: str, name: str) -> bool:
         return rosgraph.is_master_online()
     if not rosgraph.is_master_online():
         return False
+    if kind == "node":
+        try:
+            uri = master.lookupNode(name)
+        except rosgraph.MasterError:
+            return False
+        previous = socket.getdefaulttimeout()
+        socket.setdefaulttimeout(1.0)
+        try:
+            code, _, _ = xmlrpc.client.ServerProxy(uri).getPid("/ros_wait")
+            return code == 1
+        except (OSError, xmlrpc.client.Error):
+            return False
+        finally:
+            socket.setdefaulttimeout(previous)
     if kind == "topic":
         publishers, _, _ = master.getSystemState()
         return any(topic == name and nodes for topic, nodes in publishers)
@@ -34,7 +53,7 @@ def present(master: rosgraph.Master, kind: str, name: str) -> bool:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("kind", choices=("master", "topic", "service"))
+    parser.add_argument("kind", choices=("master", "topic", "service", "node"))
     parser.add_argument("name", nargs="?", default="")
     parser.add_argument("--timeout", type=float, default=20.0, help="seconds (default 20)")
     args = parser.parse_args()

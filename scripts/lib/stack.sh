@@ -4,7 +4,7 @@
 #   source "$ROPE_STACK_ROOT/scripts/lib/stack.sh"
 #   stack_init "$run_dir"                 # logs/ and pids in run_dir; stops everything on exit
 #   stack_start_master                    # unless one already answers at ROS_MASTER_URI
-#   stack_start_node sim panda_bullet_sim sim_node _rate_hz:=30
+#   stack_start_node sim panda_bullet_sim sim_node _rate_hz:=30   # refused if /sim is running
 #   stack_wait_topic /camera/image_raw 30
 #   stack_wait_service /sim/reset 30
 #   stack_idle                            # until Ctrl-C; then every started process is stopped
@@ -80,6 +80,13 @@ stack_start_master() {
 stack_start_node() {
   local name="$1" package="$2" executable="$3"
   shift 3
+  # A second node of the same name would make the master shut the running one down (another
+  # stack's, or a user's): refuse instead.
+  if python "$ROPE_STACK_ROOT/scripts/lib/ros_wait.py" node "/$name" --timeout 0 2>/dev/null; then
+    stack_log "a node /$name is already running at ${ROS_MASTER_URI:-http://localhost:11311}" \
+      "(another stack?); stop it or use another ROS_MASTER_URI"
+    return 1
+  fi
   stack_spawn "$name" rosrun "$package" "$executable" "__name:=$name" "$@"
 }
 
