@@ -234,7 +234,7 @@ def train_dynamics(
         out_path,
         CHECKPOINT_KIND,
         model_config,
-        options_dict,
+        options,
         model,
         optimizer,
         options.epochs,

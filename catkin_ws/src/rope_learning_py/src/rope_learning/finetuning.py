@@ -365,12 +365,13 @@ def finetune_perception(
         out_path,
         CHECKPOINT_KIND,
         model_config,
-        options_dict,
+        options,
         model,
         optimizer,
         options.epochs,
         log,
         resume=resume,
+        ignore=frozenset({"epochs"}),
     )
     if history:
         threshold = float(history[-1]["next_threshold"])

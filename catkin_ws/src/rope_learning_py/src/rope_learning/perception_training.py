@@ -250,7 +250,7 @@ def train_perception(
         out_path,
         CHECKPOINT_KIND,
         model_config,
-        options_dict,
+        options,
         model,
         optimizer,
         options.epochs,

@@ -34,32 +34,37 @@ def cosine_learning_rate(start: float, final_fraction: float, progress: float) -
 RESUME_IGNORED_OPTIONS = frozenset({"threads"})
 
 
-def _results_affecting(options: dict[str, Any] | None) -> dict[str, Any] | None:
-    if options is None:
-        return None
-    return {k: v for k, v in options.items() if k not in RESUME_IGNORED_OPTIONS}
+def _results_affecting(options: dict[str, Any], ignore: frozenset[str]) -> dict[str, Any]:
+    return {k: v for k, v in options.items() if k not in RESUME_IGNORED_OPTIONS | ignore}
 
 
 def resume_run(
     out_path: pathlib.Path,
     kind: str,
     model_config: dict[str, Any],
-    options: dict[str, Any],
+    options: Any,
     model: torch.nn.Module,
     optimizer: torch.optim.Optimizer,
     total_epochs: int,
     log: Callable[[str], None],
     resume: bool = True,
+    ignore: frozenset[str] = frozenset(),
 ) -> tuple[list[dict[str, float]], int]:
     """Loads the weights, optimizer state and history of the run that wrote ``out_path`` and
-    returns (history, finished epochs); a checkpoint of another config or options is refused.
-    Options that change only the speed (``RESUME_IGNORED_OPTIONS``: the CPU threads) may differ.
-    Without ``resume``, or with no file at ``out_path``, a fresh start: ([], 0)."""
+    returns (history, finished epochs); a checkpoint of another config or options (the options
+    dataclass) is refused. Options that change only the speed (``RESUME_IGNORED_OPTIONS``: the CPU
+    threads, and the options named in ``ignore``) may differ, and an option the checkpoint predates
+    counts as having been at its default. Without ``resume``, or with no file at ``out_path``, a
+    fresh start: ([], 0)."""
     if not (resume and out_path.exists()):
         return [], 0
+    defaults = dataclasses.asdict(type(options)())
+    options = dataclasses.asdict(options)
     payload = read_checkpoint(out_path, kind)
-    saved_options = _results_affecting(payload.get("options"))
-    if payload["config"] != model_config or saved_options != _results_affecting(options):
+    saved_options = payload.get("options")
+    if saved_options is not None:
+        saved_options = _results_affecting({**defaults, **saved_options}, ignore)
+    if payload["config"] != model_config or saved_options != _results_affecting(options, ignore):
         raise CheckpointError(
             f"checkpoint {out_path} was made with config {payload['config']} and options "
             f"{payload.get('options')}; this run has {model_config} and {options}: "
