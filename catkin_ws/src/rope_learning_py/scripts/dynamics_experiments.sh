@@ -5,7 +5,7 @@
 #
 #   rosrun rope_learning_py dynamics_experiments.sh [DATA_DIR] [RUN_DIR]
 #
-# Defaults: DATA_DIR=data, RUN_DIR=runs/dynamics (relative to the repository root). About 1.5 hours
+# Defaults: DATA_DIR=data, RUN_DIR=runs/dynamics (relative to the repository root). About 2.5 hours
 # on 2 CPU cores. The shipped model is written to models/dynamics_cpu.pt.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")/../../../.." && pwd)"
