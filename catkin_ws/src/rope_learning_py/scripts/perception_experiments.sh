@@ -11,15 +11,14 @@ for model in perception_cpu perception_direct_cpu; do
   rosrun rope_learning_py train_perception --config "$cfg/$model.yaml" --data data/perception.h5 \
     --out "runs/perception/$model.pt" --threads 2
 done
-# Phase 2 of the coarse-to-fine model: the refinement steps also trained from perturbed true chains.
+# Phase 2 of the coarse-to-fine model (measured, not shipped): the refinement steps also trained
+# from perturbed true chains.
 rosrun rope_learning_py train_perception --config "$cfg/perception_cpu_teacher.yaml" \
   --data data/perception.h5 --init-checkpoint runs/perception/perception_cpu.pt \
   --out runs/perception/perception_cpu_teacher.pt --threads 2
-for pair in perception_cpu_teacher:perception_cpu perception_direct_cpu:perception_direct_cpu; do
-  run=${pair%%:*} model=${pair##*:}
-  rosrun rope_learning_py export_checkpoint --kind perception "runs/perception/$run.pt" "models/$model.pt"
-  cp "runs/perception/$run.json" "models/$model.json"
-  cp "runs/perception/$run.png" "models/$model.png"
+for model in perception_cpu perception_direct_cpu; do
+  rosrun rope_learning_py export_checkpoint --kind perception "runs/perception/$model.pt" "models/$model.pt"
+  cp "runs/perception/$model.json" "runs/perception/$model.png" models/
 done
 for model in perception_cpu perception_direct_cpu; do
   for split in train test; do
@@ -29,12 +28,12 @@ for model in perception_cpu perception_direct_cpu; do
   done
 done
 mkdir -p runs/perception/teacher
-rosrun rope_learning_py eval_tracking --checkpoint phase1=runs/perception/perception_cpu.pt \
-  shipped=models/perception_cpu.pt --data data/perception_test.h5 \
+rosrun rope_learning_py eval_tracking --checkpoint phase1=models/perception_cpu.pt \
+  phase2=runs/perception/perception_cpu_teacher.pt --data data/perception_test.h5 \
   --errors-m 0 0.02 0.04 0.06 0.08 0.12 --plot runs/perception/teacher/tracking.png \
   | tee runs/perception/teacher/tracking.txt
 for passes in 1 2 3; do
-  rosrun rope_learning_py eval_perception --checkpoint models/perception_cpu.pt \
+  rosrun rope_learning_py eval_perception --checkpoint runs/perception/perception_cpu_teacher.pt \
     --data data/perception_test.h5 --refine-passes "$passes" --json
 done | tee runs/perception/teacher/eval_passes.jsonl
 rosrun rope_learning_py bench_perception --json | tee runs/perception/bench.json
