@@ -358,9 +358,7 @@ def finetune_perception(
     if options.mode == "curriculum_temporal" and not any(len(u) == 2 for u in train.units):
         log("finetune: no pairs in the training data: the temporal term never applies")
     optimizer = torch.optim.Adam(model.parameters(), lr=options.learning_rate)
-    # The learning rate is constant, so more epochs continue a run rather than change it: the
-    # epoch count is left out of what a resume must match.
-    options_dict = {k: v for k, v in dataclasses.asdict(options).items() if k != "epochs"}
+    options_dict = dataclasses.asdict(options)
     history, start_epoch = resume_run(
         out_path,
         CHECKPOINT_KIND,
@@ -371,6 +369,8 @@ def finetune_perception(
         options.epochs,
         log,
         resume=resume,
+        # The learning rate is constant, so more epochs continue a run rather than change it: the
+        # epoch count is left out of what a resume must match.
         ignore=frozenset({"epochs"}),
     )
     if history:
