@@ -144,7 +144,7 @@ def test_experiment_pairs_are_near_reachable_and_reused(tmp_path):
     written and read back, and a different radius on the same folder is refused."""
     from rope_common import experiment  # noqa: PLC0415
 
-    chosen = experiment.choose_pair(tmp_path, 0, 100, 0.3)
+    chosen = experiment.choose_pair(tmp_path, 0, 100, 0.3, "bspline")
     start = np.asarray(chosen["start_points_m"])
     goal = goals.goal_from_state_file(str(experiment.pair_path(tmp_path, 0)))
     np.testing.assert_allclose(start, goals.goal_from_seed(chosen["start_seed"]))
@@ -152,12 +152,33 @@ def test_experiment_pairs_are_near_reachable_and_reused(tmp_path):
     assert trials.deviation(start, goal) == pytest.approx(chosen["L0_m"])
     assert 0.02 < chosen["L0_m"] < 0.3
     assert goals.all_reachable(np.concatenate([start, goal]))
-    assert experiment.choose_pair(tmp_path, 0, 100, 0.3) == chosen
+    assert experiment.choose_pair(tmp_path, 0, 100, 0.3, "bspline") == chosen
     with pytest.raises(goals.GoalError, match="chosen with --goal-radius-m 0.3"):
-        experiment.choose_pair(tmp_path, 0, 100, 0.2)
+        experiment.choose_pair(tmp_path, 0, 100, 0.2, "bspline")
+    with pytest.raises(goals.GoalError, match="chosen with --layout bspline, not clear"):
+        experiment.choose_pair(tmp_path, 0, 100, 0.3, "clear")
     # A radius of 0 is the start's own rope.
     same = goals.goal_near_seed(chosen["goal_seed"], chosen["start_seed"], 0.0)
     assert trials.deviation(start, same) < 0.005
+
+
+def test_clear_experiment_pairs_are_clear_reachable_and_laid_from_a_file(tmp_path):
+    """The default layout: both ropes clear of themselves and reachable, the start written as a
+    state file for run_trial --start-state, the choice read back."""
+    from rope_common import experiment, layouts  # noqa: PLC0415
+
+    chosen = experiment.choose_pair(tmp_path, 0, 100, 0.3)
+    assert chosen["layout"] == "clear"
+    start = goals.goal_from_state_file(str(experiment.start_state_path(tmp_path, 0)))
+    goal = goals.goal_from_state_file(str(experiment.pair_path(tmp_path, 0)))
+    np.testing.assert_allclose(start, chosen["start_points_m"])
+    for rope in (start, goal):
+        assert layouts.strand_gap_m(rope, 0.1) >= experiment.MIN_STRAND_GAP_M
+    assert goals.all_reachable(np.concatenate([start, goal]))
+    assert 0.02 < chosen["L0_m"] < 0.3
+    assert experiment.choose_pair(tmp_path, 0, 100, 0.3) == chosen
+    with pytest.raises(goals.GoalError, match="--layout is 'loops'"):
+        experiment.choose_pair(tmp_path, 1, 100, 0.3, "loops")
 
 
 def test_reachability_and_near_goal_errors():

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace rope_estimator_cpp {
 
@@ -13,12 +14,34 @@ const RopeRefinerOptions& checked(const RopeRefinerOptions& options) {
   if (options.model_refresh < 1)
     throw std::invalid_argument("model_refresh is " + std::to_string(options.model_refresh) +
                                 ", expected at least 1");
+  if (!(options.slide_px >= 0.0) || !(options.slide_step_px > 0.0))
+    throw std::invalid_argument("slide_px is " + std::to_string(options.slide_px) + " and slide_step_px " +
+                                std::to_string(options.slide_step_px) + ", expected >= 0 and > 0");
   return options;
 }
 
 ImageLossOptions fitting(ImageLossOptions options, double radius_sigmas) {
   options.radius_sigmas = radius_sigmas;
   return options;
+}
+
+/// Every point of the chain moved `shift` pixels of arc length along the chain's own polyline
+/// (past an end, on along the end segment's direction).
+PixelPoints slidAlong(const PixelPoints& x, double shift) {
+  const Eigen::Index n = x.rows();
+  std::vector<double> arc(static_cast<std::size_t>(n), 0.0);
+  for (Eigen::Index i = 1; i < n; ++i) arc[i] = arc[i - 1] + (x.row(i) - x.row(i - 1)).norm();
+  PixelPoints out(n, 2);
+  Eigen::Index j = 0;  // segment j runs from point j to j + 1
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const double target = arc[i] + shift;
+    while (j < n - 2 && arc[j + 1] < target) ++j;
+    while (j > 0 && arc[j] > target) --j;
+    const double length = arc[j + 1] - arc[j];
+    const double t = length > 0.0 ? (target - arc[j]) / length : 0.0;  // < 0 or > 1 past the ends
+    out.row(i) = x.row(j) + t * (x.row(j + 1) - x.row(j));
+  }
+  return out;
 }
 
 ImageLossOptions widened(ImageLossOptions options, double scale) {
@@ -111,6 +134,25 @@ PixelPoints RopeRefiner::rigidAlign(const cv::Mat& rgb32, const PixelPoints& ini
   return place(best_q, &turned);
 }
 
+PixelPoints RopeRefiner::slideAlong(const cv::Mat& rgb32, const PixelPoints& x, TargetCache* cache,
+                                    RopeRefinerResult* result) const {
+  HeldModel held(cache);
+  held.fit(fit_loss_, rgb32, x);
+  const int steps = static_cast<int>(std::floor(options_.slide_px / options_.slide_step_px + 1e-9));
+  double best_loss = held.evaluate(loss_, rgb32, x).loss, best_shift = 0.0;
+  for (int k = 1; k <= steps; ++k) {
+    for (const double shift : {k * options_.slide_step_px, -k * options_.slide_step_px}) {
+      const double loss = held.evaluate(loss_, rgb32, slidAlong(x, shift)).loss;
+      if (loss < best_loss) {
+        best_loss = loss;
+        best_shift = shift;
+      }
+    }
+  }
+  result->slide_px = best_shift;
+  return best_shift == 0.0 ? x : slidAlong(x, best_shift);
+}
+
 RopeRefinerResult RopeRefiner::refine(const cv::Mat& rgb, const PixelPoints& initial) const {
   if (initial.rows() < 2 || !initial.allFinite())
     throw std::invalid_argument("initial rope needs at least 2 finite points");
@@ -122,6 +164,7 @@ RopeRefinerResult RopeRefiner::refine(const cv::Mat& rgb, const PixelPoints& ini
   PixelPoints x = options_.rigid_iterations > 0
                       ? rigidAlign(rgb32, initial, regularizer, &cache, &result)
                       : initial;
+  if (options_.slide_px > 0.0) x = slideAlong(rgb32, x, &cache, &result);
   PixelPoints m = PixelPoints::Zero(x.rows(), 2), v = PixelPoints::Zero(x.rows(), 2);
   double step = options_.step_px;
   PixelPoints best = x;
@@ -177,6 +220,38 @@ RopeRefinerResult RopeRefiner::refine(const cv::Mat& rgb, const PixelPoints& ini
   }
   result.confidence = (count.array() > 0).select(sum.array() / count.array().max(1.0), 0.0);
   return result;
+}
+
+std::vector<double> RopeRefiner::crossScore(const cv::Mat& rgb, const std::vector<PixelPoints>& states) const {
+  const cv::Mat rgb32 = toFloatRgb(rgb);
+  const ChainRegularizer regularizer(options_.regularizer);
+  std::vector<TwoClusterColorModel> models;
+  for (const PixelPoints& state : states) {
+    if (state.rows() < 2 || !state.allFinite())
+      throw std::invalid_argument("a rope state to score needs at least 2 finite points");
+    models.push_back(fit_loss_.fitModel(rgb32, state));
+  }
+  std::vector<double> score;
+  for (const PixelPoints& state : states) {
+    PixelPoints unused = PixelPoints::Zero(state.rows(), 2);
+    double sum = 0.0;
+    for (const TwoClusterColorModel& model : models) sum += loss_.evaluateWithModel(rgb32, state, model).loss;
+    score.push_back(sum / static_cast<double>(models.size()) + regularizer.evaluate(state, &unused));
+  }
+  return score;
+}
+
+CandidateRefinement RopeRefiner::refineCandidates(const cv::Mat& rgb, const std::vector<PixelPoints>& initials) const {
+  if (initials.empty()) throw std::invalid_argument("refineCandidates needs at least one start");
+  CandidateRefinement out;
+  std::vector<PixelPoints> refined;
+  for (const PixelPoints& initial : initials) {
+    out.results.push_back(refine(rgb, initial));
+    refined.push_back(out.results.back().points);
+  }
+  out.score = refined.size() > 1 ? crossScore(rgb, refined) : std::vector<double>{0.0};
+  out.best = static_cast<int>(std::min_element(out.score.begin(), out.score.end()) - out.score.begin());
+  return out;
 }
 
 }  // namespace rope_estimator_cpp

@@ -126,5 +126,70 @@ TEST(RopeRefinerTest, HoldsAnOccludedStretchWhereItWas) {
   EXPECT_LT(result.confidence.segment(30, 5).mean(), 0.5);  // and they are marked as unseen
 }
 
+// The truth's points moved `shift` px of arc length along the rope (past its end, straight on):
+// the chain as long as the rope and on it but for the overhanging end, each point where another
+// one belongs.
+PixelPoints slidOnRope(const PixelPoints& truth, double shift) {
+  PixelPoints out(truth.rows(), 2);
+  const double spacing = (truth.row(1) - truth.row(0)).norm();
+  for (Eigen::Index i = 0; i < truth.rows(); ++i) {
+    const double u = i + shift / spacing;
+    const Eigen::Index j = std::clamp<Eigen::Index>(static_cast<Eigen::Index>(std::floor(u)), 0, truth.rows() - 2);
+    out.row(i) = truth.row(j) + (u - j) * (truth.row(j + 1) - truth.row(j));
+  }
+  return out;
+}
+
+TEST(RopeRefinerTest, SlideStageRemovesAShiftAlongACurvedRope) {
+  // A wavy rope with its points slid 9 px along it: the chain lies on the rope but for one end,
+  // so neither the rigid stage nor the point steps move it lengthwise.
+  const PixelPoints truth = wavyRope(224, 0.7);
+  const cv::Mat image = drawRope(truth, 224, cv::Scalar(220, 30, 30), cv::Scalar(250, 250, 250));
+  for (const double shift : {9.0, -9.0}) {
+    const PixelPoints initial = slidOnRope(truth, shift);
+    RopeRefinerOptions with_slide;
+    with_slide.slide_px = 15.0;
+    const RopeRefinerResult slid = RopeRefiner(with_slide).refine(image, initial);
+    const PixelPoints without = RopeRefiner().refine(image, initial).points;
+    std::cerr << "slid " << shift << " px: " << meanError(initial, truth) << " px off; without the slide stage "
+              << meanError(without, truth) << ", with it " << meanError(slid.points, truth) << " (shift "
+              << slid.slide_px << " px)\n";
+    EXPECT_GT(meanError(initial, truth), 6.0);
+    EXPECT_GT(meanError(without, truth), 3.0);
+    EXPECT_LT(meanError(slid.points, truth), 1.5);
+    EXPECT_NEAR(slid.slide_px, -shift, 3.0);
+  }
+  RopeRefinerOptions bad;
+  bad.slide_step_px = 0.0;
+  EXPECT_THROW(RopeRefiner{bad}, std::invalid_argument);
+}
+
+TEST(RopeRefinerTest, RefineCandidatesKeepsTheStartTheImageExplains) {
+  const PixelPoints truth = wavyRope(224);
+  const cv::Mat image = drawRope(truth, 224, cv::Scalar(220, 30, 30), cv::Scalar(250, 250, 250));
+  PixelPoints near = truth, off = truth;
+  near.rowwise() += Eigen::RowVector2d(2.0, -2.0);
+  off.rowwise() += Eigen::RowVector2d(0.0, 40.0);  // wholly beside the rope, on the table
+  const RopeRefiner refiner;
+  for (const bool near_first : {true, false}) {
+    const std::vector<PixelPoints> starts = near_first ? std::vector<PixelPoints>{near, off}
+                                                       : std::vector<PixelPoints>{off, near};
+    const CandidateRefinement choice = refiner.refineCandidates(image, starts);
+    ASSERT_EQ(choice.results.size(), 2U);
+    ASSERT_EQ(choice.score.size(), 2U);
+    EXPECT_EQ(choice.best, near_first ? 0 : 1);
+    EXPECT_LT(choice.score[choice.best], choice.score[1 - choice.best]);
+    EXPECT_LT(meanError(choice.results[choice.best].points, truth), 1.5);
+    EXPECT_GT(meanError(choice.results[1 - choice.best].points, truth), 10.0);
+  }
+  // The cross score itself: the truth beats the same rope moved off it, whichever comes first.
+  const std::vector<double> score = refiner.crossScore(image, {off, truth});
+  EXPECT_LT(score[1], score[0]);
+  EXPECT_THROW(refiner.refineCandidates(image, {}), std::invalid_argument);
+  PixelPoints bad = truth;
+  bad(3, 1) = NAN;
+  EXPECT_THROW(refiner.crossScore(image, {truth, bad}), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace rope_estimator_cpp

@@ -1,16 +1,26 @@
-"""The manipulation experiment (paper Sec. IV-D): N random start/goal pairs of b-spline ropes of
-the rope's length, each method on the same pairs and the same step budget, one recorded trial
-each; then L(t) per method as CSV, plot and a table.
+"""The manipulation experiment (paper Sec. IV-D): N random start/goal pairs of ropes of the
+rope's length, each method on the same pairs and the same step budget, one recorded trial each;
+then L(t) per method as CSV, plot and a table.
 
     scripts/experiment_manipulation [--pairs N] [--steps T] [--methods mppi,random_shooting,greedy]
-                                    [--first-seed S] [--goal-radius-m R] [--out DIR]
+                                    [--layout clear|bspline] [--first-seed S] [--goal-radius-m R]
+                                    [--out DIR]
     python -m rope_common.experiment report --out DIR      (tables and plots from what is there)
 
-Pairs: the start of pair i is the rope sim_node lays for a seed s (tried in turn from
-S + 1000 i), its goal a b-spline near it: the start's control points each moved by up to
-``--goal-radius-m`` (default 0.3 m, which puts the goal about 11 cm from the start in average
-deviation), drawn from seed s + 500000; a pair is kept only when the arm can reach every point of
-both ropes (rope_mpc's reachable_points). Independent random ropes in the 1 m workspace lie
+Pairs, for each pair i seeds s tried in turn from S + 1000 i:
+
+- ``--layout clear`` (the default): the start is ``layouts.clear_rope`` of seed s, a smooth rope
+  that neither crosses nor touches itself (every two points 10 cm or more apart along it at least
+  3 cm apart), laid by ``/sim/reset`` as a state; the goal ``layouts.clear_rope_near`` the start
+  (``--goal-radius-m`` scales how far), just as clear of itself.
+- ``--layout bspline``: the start is the rope sim_node lays for seed s (a b-spline through 6
+  random control points), its goal a b-spline near it: the start's control points each moved by
+  up to ``--goal-radius-m``, drawn from seed s + 500000. Such ropes mostly cross or touch
+  themselves, which no top-down estimate can untangle (rope_mpc README).
+
+Both: ``--goal-radius-m`` defaults to 0.3 m (goals about 11-12 cm from the start in average
+deviation); a pair is kept only when the arm can reach every point of both ropes (rope_mpc's
+reachable_points). Independent random ropes in the 1 m workspace lie
 30-60 cm apart, farther than 60 actions of at most 3 cm can carry a whole rope, and a third of
 the workspace is out of the arm's reach. The chosen pair is written to DIR/pairs/pairNNN.json
 (seeds, both states, L(0)) and reused. A trial whose bag is in DIR/bags with its ``.done`` marker
@@ -28,7 +38,7 @@ import time
 
 import numpy as np
 
-from rope_common import goals, trials
+from rope_common import goals, layouts, trials
 
 METHODS = ("mppi", "random_shooting", "greedy")
 LABELS = {
@@ -44,15 +54,37 @@ def bag_path(out: pathlib.Path, method: str, pair: int) -> pathlib.Path:
 
 GOAL_SEED_OFFSET = 500000
 PAIR_TRIES = 200
+LAYOUTS = ("clear", "bspline")
+MIN_STRAND_GAP_M = 0.03  # clear layouts: two points >= MIN_STRAND_ARC_M apart along the rope
+MIN_STRAND_ARC_M = 0.1
+ROPE_LENGTH_M = 1.0  # panda_bullet_sim config/rope.yaml length_m
 
 
 def pair_path(out: pathlib.Path, pair: int) -> pathlib.Path:
     return out / "pairs" / f"pair{pair:03d}.json"
 
 
-def choose_pair(out: pathlib.Path, pair: int, first_seed: int, radius_m: float) -> dict:
-    """Pair ``pair``'s seeds and states: read back when chosen before (with the same radius),
-    else the first start seed from first_seed + 1000 pair whose start and goal are reachable."""
+def start_state_path(out: pathlib.Path, pair: int) -> pathlib.Path:
+    return out / "pairs" / f"pair{pair:03d}_start.json"
+
+
+def _clear_pair(seed: int, radius_m: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """Seed's clear start and goal, or None when either touches itself."""
+    rng = np.random.default_rng(seed)
+    start, shape = layouts.clear_rope(rng, ROPE_LENGTH_M)
+    goal = layouts.clear_rope_near(rng, shape, radius_m)
+    gaps = [layouts.strand_gap_m(p, MIN_STRAND_ARC_M) for p in (start, goal)]
+    return (start, goal) if min(gaps) >= MIN_STRAND_GAP_M else None
+
+
+def choose_pair(
+    out: pathlib.Path, pair: int, first_seed: int, radius_m: float, layout: str = "clear"
+) -> dict:
+    """Pair ``pair``'s seeds and states: read back when chosen before (with the same radius and
+    layout), else the first seed from first_seed + 1000 pair whose start and goal are reachable
+    (and, for the clear layout, clear of themselves)."""
+    if layout not in LAYOUTS:
+        raise goals.GoalError(f"--layout is {layout!r}, expected one of {LAYOUTS}")
     path = pair_path(out, pair)
     if path.exists():
         chosen = json.loads(path.read_text())
@@ -61,17 +93,29 @@ def choose_pair(out: pathlib.Path, pair: int, first_seed: int, radius_m: float) 
                 f"{path} was chosen with --goal-radius-m {chosen.get('radius_m')}, not "
                 f"{radius_m}; use another --out or that radius"
             )
+        if chosen.get("layout", "bspline") != layout:
+            raise goals.GoalError(
+                f"{path} was chosen with --layout {chosen.get('layout', 'bspline')}, not "
+                f"{layout}; use another --out or that layout"
+            )
         return chosen
     for k in range(PAIR_TRIES):
         start_seed = first_seed + 1000 * pair + k
         goal_seed = start_seed + GOAL_SEED_OFFSET
-        start = goals.goal_from_seed(start_seed)
-        goal = goals.goal_near_seed(goal_seed, start_seed, radius_m)
+        if layout == "clear":
+            found = _clear_pair(start_seed, radius_m)
+            if found is None:
+                continue
+            start, goal = found
+        else:
+            start = goals.goal_from_seed(start_seed)
+            goal = goals.goal_near_seed(goal_seed, start_seed, radius_m)
         if goals.all_reachable(np.concatenate([start, goal])):
             chosen = {
                 "pair": pair,
+                "layout": layout,
                 "start_seed": start_seed,
-                "goal_seed": goal_seed,
+                "goal_seed": goal_seed if layout == "bspline" else start_seed,
                 "radius_m": radius_m,
                 "L0_m": trials.deviation(start, goal),
                 "rejected_unreachable": k,
@@ -79,6 +123,10 @@ def choose_pair(out: pathlib.Path, pair: int, first_seed: int, radius_m: float) 
                 "points_m": goal.tolist(),  # the goal (run_trial --goal-state reads points_m)
             }
             path.parent.mkdir(parents=True, exist_ok=True)
+            if layout == "clear":
+                start_state_path(out, pair).write_text(
+                    json.dumps({"points_m": start.tolist()}) + "\n"
+                )
             path.write_text(json.dumps(chosen) + "\n")
             return chosen
     raise goals.GoalError(
@@ -107,7 +155,7 @@ def run_all(args: argparse.Namespace) -> int:
     for n, (pair, method) in enumerate(todo):
         bag = bag_path(out, method, pair)
         try:
-            chosen = choose_pair(out, pair, args.first_seed, args.goal_radius_m)
+            chosen = choose_pair(out, pair, args.first_seed, args.goal_radius_m, args.layout)
         except goals.GoalError as error:
             print(f"experiment: {error}", file=sys.stderr)
             return 1
@@ -121,7 +169,11 @@ def run_all(args: argparse.Namespace) -> int:
             flush=True,
         )
         command = [sys.executable, "-m", "rope_common.trials", "run"]
-        command += ["--start-seed", str(start_seed), "--goal-state", str(pair_path(out, pair))]
+        if chosen.get("layout", "bspline") == "clear":
+            command += ["--start-state", str(start_state_path(out, pair))]
+        else:
+            command += ["--start-seed", str(start_seed)]
+        command += ["--goal-state", str(pair_path(out, pair))]
         command += ["--steps", str(args.steps), "--bag", str(bag), "--policy", method, "--quiet"]
         command += ["--timeout", str(args.trial_timeout)]
         child = subprocess.Popen(command)
@@ -201,6 +253,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pairs", type=int, default=20)
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--methods", default=",".join(METHODS))
+    parser.add_argument("--layout", choices=LAYOUTS, default="clear")
     parser.add_argument("--first-seed", type=int, default=100)
     parser.add_argument(
         "--goal-radius-m",

@@ -1,12 +1,14 @@
 """Closed-loop trials: ``scripts/run_trial`` runs one on a running stack and records it with
 rosbag; ``scripts/analyze_trials`` reads such bags and writes L(t) as CSV and a plot.
 
-    scripts/run_trial --start-seed S (--goal-seed G | --goal-state FILE) --steps N --bag FILE
+    scripts/run_trial (--start-seed S | --start-state FILE) (--goal-seed G | --goal-state FILE)
+                      --steps N --bag FILE
                       [--policy mppi|random_shooting|greedy] [--image-period S] [--timeout S]
                       [--quiet]
     scripts/analyze_trials BAG... [--csv FILE] [--plot FILE] [--json]
 
-A trial resets the simulator to the rope of seed S, latches the goal on ``/rope/goal`` with
+A trial resets the simulator to the rope of seed S (or to the state in FILE, JSON with
+``points_m`` like a goal file), latches the goal on ``/rope/goal`` with
 ``/mppi_node/max_steps`` set to N, and records until mppi_node reports REACHED or STOPPED (or the
 wall-clock timeout, or Ctrl-C); it then clears the goal and closes the bag, however it ended.
 L(t) is the average deviation (direction-agnostic mean point distance, metres) from the goal of
@@ -275,7 +277,9 @@ class TrialRecorder:
 
 def run_main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="run_trial", description="one recorded closed-loop trial")
-    parser.add_argument("--start-seed", type=int, required=True)
+    start = parser.add_mutually_exclusive_group(required=True)
+    start.add_argument("--start-seed", type=int)
+    start.add_argument("--start-state", help="JSON file with points_m")
     goal = parser.add_mutually_exclusive_group(required=True)
     goal.add_argument("--goal-seed", type=int)
     goal.add_argument("--goal-state", help="JSON file with points_m")
@@ -303,12 +307,22 @@ def run_main(argv: list[str] | None = None) -> int:
     from rope_msgs.srv import ResetRope  # noqa: PLC0415
 
     try:
+        start_points = (
+            goals.points_from_json(
+                pathlib.Path(args.start_state).read_text(), f"--start-state {args.start_state}"
+            )
+            if args.start_state
+            else None
+        )
         if args.goal_state:
             goal_points = goals.goal_from_state_file(args.goal_state)
         else:
             goal_points = goals.goal_from_seed(args.goal_seed)
     except goals.GoalError as error:
         print(f"run_trial: {error}", file=sys.stderr)
+        return 1
+    except OSError as error:
+        print(f"run_trial: --start-state {args.start_state}: {error.strerror}", file=sys.stderr)
         return 1
     if not rosgraph.is_master_online():
         print(
@@ -319,7 +333,11 @@ def run_main(argv: list[str] | None = None) -> int:
     rospy.init_node("run_trial", anonymous=True)
     try:
         rospy.wait_for_service("/sim/reset", timeout=30)
-        reset = rospy.ServiceProxy("/sim/reset", ResetRope)(seed=args.start_seed)
+        reset_rope = rospy.ServiceProxy("/sim/reset", ResetRope)
+        if start_points is not None:
+            reset = reset_rope(state=numpy_to_rope_state(start_points))
+        else:
+            reset = reset_rope(seed=args.start_seed)
     except (rospy.ROSException, rospy.ServiceException) as error:
         print(f"run_trial: /sim/reset failed: {error}", file=sys.stderr)
         return 1
@@ -375,7 +393,7 @@ def run_main(argv: list[str] | None = None) -> int:
         started["stamp"] = rospy.Time.now()
         goal_pub.publish(numpy_to_rope_state(goal_points, started["stamp"]))
         print(
-            f"run_trial: start seed {args.start_seed}, goal "
+            f"run_trial: start {args.start_state or f'seed {args.start_seed}'}, goal "
             f"{args.goal_state or f'seed {args.goal_seed}'}, {args.steps} steps, bag {args.bag}",
             file=sys.stderr,
         )

@@ -1,4 +1,4 @@
-// Real-time refinement of a rope state against one image, in two stages:
+// Real-time refinement of a rope state against one image, in three stages:
 //  1. rigid pre-alignment (rigid_iterations): the whole chain moved and turned about its
 //     centroid, three parameters (translation in pixels, and the turn as the arc it makes at the
 //     chain's radius of gyration, in pixels). The image decides across the rope but barely along
@@ -8,7 +8,13 @@
 //     normalised gradient of the best parameters so far: after an improvement the step grows by
 //     rigid_step_growth, after a rise it is multiplied by step_decay from the best point; it
 //     stops below min_step_px.
-//  2. per point: Adam with the step shrunk whenever the loss rises and the lowest-loss state
+//  2. slide (slide_px > 0): every point moved the same arc length s along the chain's own curve
+//     (beyond an end, along the end segment's direction), s on a grid of slide_step_px up to
+//     slide_px each way, the lowest loss kept. Along a curved rope neither the rigid stage nor
+//     the per-point steps move the points (the image pulls across the rope, and lengthwise only at
+//     its two ends), so a chain that sits on the rope shifted along it stays so; the shift is what
+//     the end that overhangs onto the table and the end that leaves rope uncovered measure.
+//  3. per point: Adam with the step shrunk whenever the loss rises and the lowest-loss state
 //     kept, on the 65 points (pixels), the image loss plus the chain regulariser; it stops at
 //     max_iterations, when the step is below min_step_px, or when the loss has stopped improving
 //     (tolerance over patience).
@@ -49,6 +55,8 @@ struct RopeRefinerOptions {
   double rigid_step_px = 1.0;     ///< stage 1's first step, pixels (translation and arc)
   double rigid_step_growth = 1.5; ///< stage 1's step grows by this after each improvement
   double rigid_sigma_scale = 1.5; ///< stage 1 renders with this times loss.sigma_px (reach)
+  double slide_px = 0.0;          ///< stage 2's largest shift along the chain each way (0: no stage 2)
+  double slide_step_px = 1.0;     ///< stage 2's grid
   ChainRegularizerOptions regularizer;
   int max_iterations = 40;
   double step_px = 0.5;          ///< Adam's first step size, pixels
@@ -66,8 +74,17 @@ struct RopeRefinerResult {
   std::vector<double> loss;          ///< image loss + regulariser, per iteration (before the step)
   std::vector<double> image_loss;    ///< image loss alone, per iteration
   int rigid_iterations = 0;          ///< stage 1 steps taken (its losses, with the wider render, lead `loss`)
-  int iterations = 0;                ///< stage 2 steps taken
+  double slide_px = 0.0;             ///< stage 2's shift along the chain (pixels; + toward the last point)
+  int iterations = 0;                ///< stage 3 steps taken
   Eigen::VectorXd confidence;        ///< per point in [0, 1]: mean P_new under its segments
+};
+
+/// Refinements of one image from several starts (say the perception network's estimate and the
+/// last refined state), and the one the image explains best.
+struct CandidateRefinement {
+  std::vector<RopeRefinerResult> results;  ///< one per start, in the order given
+  std::vector<double> score;               ///< RopeRefiner::crossScore of the refined states
+  int best = 0;                            ///< index of the lowest score
 };
 
 class RopeRefiner {
@@ -79,10 +96,24 @@ class RopeRefiner {
   /// std::invalid_argument for a non-finite or degenerate rope or a bad image.
   RopeRefinerResult refine(const cv::Mat& rgb, const PixelPoints& initial) const;
 
+  /// Refines each start against `rgb` and picks the refined state with the lowest crossScore.
+  /// Throws std::invalid_argument for no start or for the reasons `refine` does.
+  CandidateRefinement refineCandidates(const cv::Mat& rgb, const std::vector<PixelPoints>& initials) const;
+
+  /// Scores rope states against one image on an equal footing: each state's image loss plus its
+  /// chain regulariser, averaged over the colour models fitted to every one of the states. Each
+  /// refinement's own losses are under a model fitted to its own state, and a state off the rope
+  /// gets a model that separates little, whose losses are all near 0; scored under the model of a
+  /// state on the rope, the state off it pays for every background pixel it covers.
+  std::vector<double> crossScore(const cv::Mat& rgb, const std::vector<PixelPoints>& states) const;
+
  private:
   /// Stage 1 from `initial`: the best rigid placement; appends its losses to `result`.
   PixelPoints rigidAlign(const cv::Mat& rgb32, const PixelPoints& initial,
                          const ChainRegularizer& regularizer, TargetCache* cache,
+                         RopeRefinerResult* result) const;
+  /// Stage 2 from `x`: the best shift along the chain; sets result->slide_px.
+  PixelPoints slideAlong(const cv::Mat& rgb32, const PixelPoints& x, TargetCache* cache,
                          RopeRefinerResult* result) const;
 
   RopeRefinerOptions options_;

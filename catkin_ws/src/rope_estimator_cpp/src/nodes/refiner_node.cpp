@@ -2,6 +2,8 @@
 // Subscribes camera/image_topdown and rope/state_coarse; for each image, starts from the coarse
 // estimate of that frame (stamps within ~match_tolerance_s) or, without one, from its own last
 // refined state (warm start), and publishes rope/state with per-point confidence and markers.
+// With ~keep_better, a fresh coarse estimate no longer simply replaces the refined state: both are
+// refined and the one the image explains best (RopeRefiner::refineCandidates) goes on.
 // Thin adapter over RopeRefiner; malformed input is logged with the reason and dropped.
 #include <mutex>
 #include <optional>
@@ -37,6 +39,9 @@ class RefinerNode {
     pnh.param("iterations", options.max_iterations, options.max_iterations);
     pnh.param("rigid_iterations", options.rigid_iterations, options.rigid_iterations);
     pnh.param("model_refresh", options.model_refresh, options.model_refresh);
+    pnh.param("slide_px", options.slide_px, options.slide_px);
+    if (!(options.slide_px >= 0.0))
+      throw std::invalid_argument("~slide_px is " + std::to_string(options.slide_px) + ", expected >= 0");
     if (options.max_iterations < 1 || options.rigid_iterations < 0 || options.model_refresh < 1)
       throw std::invalid_argument("~iterations is " + std::to_string(options.max_iterations) +
                                   ", ~rigid_iterations " + std::to_string(options.rigid_iterations) +
@@ -44,10 +49,11 @@ class RefinerNode {
                                   ": expected >= 1, >= 0 and >= 1");
     pnh.param("clip_occlusion", options.loss.clip_occlusion, options.loss.clip_occlusion);
     pnh.param("match_tolerance_s", match_tolerance_s_, 1.0);
+    pnh.param("keep_better", keep_better_, false);
     ROS_INFO("~loss = %s, ~sigma_px = %g, ~iterations = %d, ~rigid_iterations = %d, ~model_refresh = %d, "
-             "~clip_occlusion = %d, ~match_tolerance_s = %g",
+             "~slide_px = %g, ~clip_occlusion = %d, ~match_tolerance_s = %g, ~keep_better = %d",
              loss.c_str(), options.loss.sigma_px, options.max_iterations, options.rigid_iterations,
-             options.model_refresh, options.loss.clip_occlusion, match_tolerance_s_);
+             options.model_refresh, options.slide_px, options.loss.clip_occlusion, match_tolerance_s_, keep_better_);
     refiner_ = std::make_unique<RopeRefiner>(options);
     state_pub_ = nh.advertise<rope_msgs::RopeState>("rope/state", 5);
     markers_pub_ = nh.advertise<visualization_msgs::MarkerArray>("rope/markers", 2);
@@ -80,7 +86,7 @@ class RefinerNode {
       ROS_ERROR("camera/image_topdown encoding is '%s' (%s): image dropped", msg->encoding.c_str(), error.what());
       return;
     }
-    std::optional<rope_common::RopePoints> start;
+    std::optional<rope_common::RopePoints> start, warm;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       // Perception is slower than the camera: its estimate of frame k usually arrives after this
@@ -89,6 +95,7 @@ class RefinerNode {
       if (coarse_ && std::abs((coarse_stamp_ - msg->header.stamp).toSec()) <= match_tolerance_s_) {
         start = coarse_;
         coarse_.reset();  // used once; later frames warm-start from the refined state
+        if (keep_better_ && last_) warm = last_;  // refined too; the better of the two goes on
       } else if (last_) {
         start = last_;
       } else if (coarse_) {
@@ -100,11 +107,23 @@ class RefinerNode {
       ROS_WARN_THROTTLE(5.0, "no rope/state_coarse yet: nothing to refine");
       return;
     }
-    PixelPoints pixels(rope_common::kNumRopePoints, 2);
-    for (int i = 0; i < rope_common::kNumRopePoints; ++i)
-      pixels.row(i) = camera_->tableToPixel(start->row(i).transpose()).transpose();
+    auto toPixels = [this](const rope_common::RopePoints& points) {
+      PixelPoints pixels(rope_common::kNumRopePoints, 2);
+      for (int i = 0; i < rope_common::kNumRopePoints; ++i)
+        pixels.row(i) = camera_->tableToPixel(points.row(i).transpose()).transpose();
+      return pixels;
+    };
     try {
-      const RopeRefinerResult result = refiner_->refine(rgb->image, pixels);
+      RopeRefinerResult result;
+      if (warm) {
+        CandidateRefinement choice = refiner_->refineCandidates(rgb->image, {toPixels(*start), toPixels(*warm)});
+        ++(choice.best == 0 ? coarse_kept_ : warm_kept_);
+        ROS_INFO_THROTTLE(30.0, "fresh coarse estimate against the refined state: coarse kept %d times, refined %d",
+                          coarse_kept_, warm_kept_);
+        result = std::move(choice.results[choice.best]);
+      } else {
+        result = refiner_->refine(rgb->image, toPixels(*start));
+      }
       rope_common::RopePoints refined;
       for (int i = 0; i < rope_common::kNumRopePoints; ++i)
         refined.row(i) = camera_->pixelToTable(result.points.row(i).transpose()).transpose();
@@ -125,6 +144,8 @@ class RefinerNode {
   std::unique_ptr<rope_common::TopDownCamera> camera_;
   std::unique_ptr<RopeRefiner> refiner_;
   double match_tolerance_s_ = 1.0;
+  bool keep_better_ = false;
+  int coarse_kept_ = 0, warm_kept_ = 0;
   std::mutex mutex_;
   std::optional<rope_common::RopePoints> coarse_, last_;
   ros::Time coarse_stamp_;

@@ -1,13 +1,20 @@
 // refine_image: refines a rope estimate against one image file with the self-supervised loss.
-//   rosrun rope_estimator_cpp refine_image --image IMG --init INIT.json --out OUT.json
+//   rosrun rope_estimator_cpp refine_image --image IMG --init INIT.json [--init INIT2.json ...] --out OUT.json
 //       [--loss gmm|l2] [--iterations N] [--rigid-iterations N] [--rigid-sigma-scale S]
 //       [--step PX] [--em-iterations N] [--bending-weight W] [--max-bend RAD] [--sigma PX]
 //       [--model-refresh N] [--fit-radius-sigmas S] [--no-clip] [--fixed-iterations] [--repeat N]
+//       [--keep-points] [--slide PX]
+// --slide PX: the refiner's slide stage, shifts along the chain of up to PX each way (0: none).
 // --repeat N refines N times (the same result each time) and reports the median wall time as
 // wall_ms (a warm refiner, as in refiner_node) and the first as wall_ms_first.
 // INIT.json: {"points_px": [[x, y], ...]}, two or more ordered points in the image's pixels,
-// resampled to 65 points along their polyline. OUT.json: {"points_px": 65 points, "loss": [per
+// resampled to 65 points along their polyline (with --keep-points: exactly 65 points, refined as
+// given, as refiner_node refines a state; perception's points are not equally spaced). OUT.json: {"points_px": 65 points, "loss": [per
 // iteration], "image_loss": [...], "iterations": n, "wall_ms": ..., "confidence": [65]}.
+// With --init given more than once, each start is refined and the refined state with the lowest
+// cross score (RopeRefiner::crossScore) is written as above, plus "best" (its index, in the order
+// of the --init flags), "score" (one per start) and "candidates" (each start's points_px, loss and
+// iterations); wall_ms then times the whole choice.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -33,8 +40,10 @@ int fail(const std::string& message, int code = 1) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string image_path, init_path, out_path, loss = "gmm";
+  std::string image_path, out_path, loss = "gmm";
+  std::vector<std::string> init_paths;
   int repeat = 1;
+  bool keep_points = false;
   rope_estimator_cpp::RopeRefinerOptions options;
   try {
     for (int i = 1; i < argc; ++i) {
@@ -44,7 +53,7 @@ int main(int argc, char** argv) {
         return argv[++i];
       };
       if (arg == "--image") image_path = value();
-      else if (arg == "--init") init_path = value();
+      else if (arg == "--init") init_paths.push_back(value());
       else if (arg == "--out") out_path = value();
       else if (arg == "--loss") loss = value();
       else if (arg == "--iterations") options.max_iterations = std::stoi(value());
@@ -59,6 +68,8 @@ int main(int argc, char** argv) {
       else if (arg == "--model-refresh") options.model_refresh = std::stoi(value());
       else if (arg == "--fit-radius-sigmas") options.fit_radius_sigmas = std::stod(value());
       else if (arg == "--repeat") repeat = std::stoi(value());
+      else if (arg == "--keep-points") keep_points = true;
+      else if (arg == "--slide") options.slide_px = std::stod(value());
       else if (arg == "--fixed-iterations") {  // exactly --iterations, no early stop (timing)
         options.tolerance = -INFINITY;
         options.min_step_px = 0.0;
@@ -66,7 +77,7 @@ int main(int argc, char** argv) {
       }
       else throw std::invalid_argument("unknown argument " + arg);
     }
-    if (image_path.empty() || init_path.empty() || out_path.empty())
+    if (image_path.empty() || init_paths.empty() || out_path.empty())
       throw std::invalid_argument("--image, --init and --out are required");
     if (loss != "gmm" && loss != "l2") throw std::invalid_argument("--loss is '" + loss + "', expected gmm or l2");
     if (options.max_iterations < 1) throw std::invalid_argument("--iterations must be at least 1");
@@ -78,13 +89,15 @@ int main(int argc, char** argv) {
       throw std::invalid_argument("--model-refresh is " + std::to_string(options.model_refresh) + ", expected at least 1");
     if (!(options.fit_radius_sigmas > 0))
       throw std::invalid_argument("--fit-radius-sigmas must be positive");
+    if (!(options.slide_px >= 0)) throw std::invalid_argument("--slide is " + std::to_string(options.slide_px) + ", expected >= 0");
     if (repeat < 1) throw std::invalid_argument("--repeat is " + std::to_string(repeat) + ", expected at least 1");
   } catch (const std::exception& error) {
     return fail(std::string(error.what()) +
-                    "\nusage: refine_image --image IMG --init INIT.json --out OUT.json [--loss gmm|l2] "
+                    "\nusage: refine_image --image IMG --init INIT.json [--init INIT2.json ...] --out OUT.json [--loss gmm|l2] "
                     "[--iterations N] [--rigid-iterations N] [--rigid-sigma-scale S] [--step PX] "
                     "[--em-iterations N] [--bending-weight W] [--max-bend RAD] [--sigma PX] "
-                    "[--model-refresh N] [--fit-radius-sigmas S] [--no-clip] [--fixed-iterations] [--repeat N]",
+                    "[--model-refresh N] [--fit-radius-sigmas S] [--no-clip] [--fixed-iterations] [--repeat N] "
+                    "[--keep-points] [--slide PX]",
                 2);
   }
   options.loss.kind = loss == "gmm" ? rope_estimator_cpp::LossKind::kGmm : rope_estimator_cpp::LossKind::kL2;
@@ -93,39 +106,53 @@ int main(int argc, char** argv) {
   if (bgr.empty()) return fail("cannot read the image " + image_path);
   cv::Mat rgb;
   cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-  rope_common::Polyline init;
-  try {
-    std::ifstream in(init_path);
-    if (!in) return fail("cannot read " + init_path);
-    nlohmann::json j;
-    in >> j;
-    if (!j.contains("points_px") || !j["points_px"].is_array())
-      return fail(init_path + ": points_px is missing or not a list");
-    const auto& points = j["points_px"];
-    if (points.size() < 2)
-      return fail(init_path + ": points_px has " + std::to_string(points.size()) + " points, expected at least 2");
-    init.resize(static_cast<Eigen::Index>(points.size()), 2);
-    for (std::size_t i = 0; i < points.size(); ++i) {
-      if (!points[i].is_array() || points[i].size() != 2 || !points[i][0].is_number() || !points[i][1].is_number())
-        return fail(init_path + ": points_px[" + std::to_string(i) + "] is not an [x, y] pair of numbers");
-      init(static_cast<Eigen::Index>(i), 0) = points[i][0].get<double>();
-      init(static_cast<Eigen::Index>(i), 1) = points[i][1].get<double>();
+  std::vector<rope_estimator_cpp::PixelPoints> starts;
+  for (const std::string& init_path : init_paths) {
+    rope_common::Polyline init;
+    try {
+      std::ifstream in(init_path);
+      if (!in) return fail("cannot read " + init_path);
+      nlohmann::json j;
+      in >> j;
+      if (!j.contains("points_px") || !j["points_px"].is_array())
+        return fail(init_path + ": points_px is missing or not a list");
+      const auto& points = j["points_px"];
+      if (points.size() < 2)
+        return fail(init_path + ": points_px has " + std::to_string(points.size()) + " points, expected at least 2");
+      init.resize(static_cast<Eigen::Index>(points.size()), 2);
+      for (std::size_t i = 0; i < points.size(); ++i) {
+        if (!points[i].is_array() || points[i].size() != 2 || !points[i][0].is_number() || !points[i][1].is_number())
+          return fail(init_path + ": points_px[" + std::to_string(i) + "] is not an [x, y] pair of numbers");
+        init(static_cast<Eigen::Index>(i), 0) = points[i][0].get<double>();
+        init(static_cast<Eigen::Index>(i), 1) = points[i][1].get<double>();
+      }
+      if (!init.allFinite()) return fail(init_path + ": points_px has a non-finite value");
+      if (keep_points && init.rows() != rope_common::kNumRopePoints)
+        return fail(init_path + ": points_px has " + std::to_string(init.rows()) + " points; --keep-points needs " +
+                    std::to_string(rope_common::kNumRopePoints));
+      starts.push_back(keep_points ? init : rope_common::resamplePolyline(init, rope_common::kNumRopePoints));
+    } catch (const nlohmann::json::exception& error) {
+      return fail(init_path + ": " + error.what());
+    } catch (const std::exception& error) {
+      return fail(init_path + ": " + error.what());
     }
-    if (!init.allFinite()) return fail(init_path + ": points_px has a non-finite value");
-  } catch (const nlohmann::json::exception& error) {
-    return fail(init_path + ": " + error.what());
   }
   try {
-    const rope_common::Polyline resampled = rope_common::resamplePolyline(init, rope_common::kNumRopePoints);
-    const rope_estimator_cpp::PixelPoints start = resampled;
     const rope_estimator_cpp::RopeRefiner refiner(options);
-    rope_estimator_cpp::RopeRefinerResult result;
+    rope_estimator_cpp::CandidateRefinement choice;
     std::vector<double> times;
     for (int run = 0; run < repeat; ++run) {
       const auto t0 = std::chrono::steady_clock::now();
-      result = refiner.refine(rgb, start);
+      if (starts.size() == 1) {
+        choice.results = {refiner.refine(rgb, starts.front())};
+        choice.score = {0.0};
+        choice.best = 0;
+      } else {
+        choice = refiner.refineCandidates(rgb, starts);
+      }
       times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     }
+    const rope_estimator_cpp::RopeRefinerResult& result = choice.results[choice.best];
     const double wall_ms_first = times.front();
     std::sort(times.begin(), times.end());
     const double wall_ms = times.size() % 2 ? times[times.size() / 2]
@@ -138,12 +165,29 @@ int main(int argc, char** argv) {
     out["image_loss"] = result.image_loss;
     out["iterations"] = result.iterations;
     out["rigid_iterations"] = result.rigid_iterations;
+    out["slide_px"] = result.slide_px;
     out["wall_ms"] = wall_ms;
     out["wall_ms_first"] = wall_ms_first;
     out["repeat"] = repeat;
     out["confidence"] = std::vector<double>(result.confidence.data(), result.confidence.data() + result.confidence.size());
     out["image_size"] = {rgb.cols, rgb.rows};
+    if (starts.size() > 1) {
+      out["best"] = choice.best;
+      out["score"] = choice.score;
+      out["candidates"] = nlohmann::json::array();
+      for (const auto& candidate : choice.results) {
+        nlohmann::json c;
+        c["points_px"] = nlohmann::json::array();
+        for (Eigen::Index i = 0; i < candidate.points.rows(); ++i)
+          c["points_px"].push_back({candidate.points(i, 0), candidate.points(i, 1)});
+        c["loss"] = candidate.loss;
+        c["iterations"] = candidate.iterations;
+        out["candidates"].push_back(c);
+      }
+    }
     std::ofstream(out_path) << out.dump(1);
+    if (starts.size() > 1)
+      std::cout << "start " << choice.best << " of " << starts.size() << " explains the image best; ";
     std::cout << "refined " << result.iterations << " iterations in " << wall_ms << " ms, loss "
               << result.loss.front() << " -> " << *std::min_element(result.loss.begin(), result.loss.end())
               << "; wrote " << out_path << "\n";
