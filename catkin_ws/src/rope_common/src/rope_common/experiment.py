@@ -4,7 +4,7 @@ then L(t) per method as CSV, plot and a table.
 
     scripts/experiment_manipulation [--pairs N] [--steps T] [--methods mppi,random_shooting,greedy]
                                     [--layout clear|bspline] [--first-seed S] [--goal-radius-m R]
-                                    [--out DIR]
+                                    [--goal-tolerance-m M] [--out DIR]
     python -m rope_common.experiment report --out DIR      (tables and plots from what is there)
 
 Pairs, for each pair i seeds s tried in turn from S + 1000 i:
@@ -17,6 +17,11 @@ Pairs, for each pair i seeds s tried in turn from S + 1000 i:
   random control points), its goal a b-spline near it: the start's control points each moved by
   up to ``--goal-radius-m``, drawn from seed s + 500000. Such ropes mostly cross or touch
   themselves, which no top-down estimate can untangle (rope_mpc README).
+
+Each trial runs until the planner's estimate is within ``--goal-tolerance-m`` of the goal
+(default 1 cm, half the 2 cm that L(60) is judged by: the estimate is 1-3 cm off the rope, and a
+trial that stopped once the estimate said 2 cm ended 2.4-2.9 cm from the goal in truth) or the
+step budget is spent.
 
 Both: ``--goal-radius-m`` defaults to 0.3 m (goals about 11-12 cm from the start in average
 deviation); a pair is kept only when the arm can reach every point of both ropes (rope_mpc's
@@ -176,6 +181,7 @@ def run_all(args: argparse.Namespace) -> int:
         command += ["--goal-state", str(pair_path(out, pair))]
         command += ["--steps", str(args.steps), "--bag", str(bag), "--policy", method, "--quiet"]
         command += ["--timeout", str(args.trial_timeout)]
+        command += ["--goal-tolerance-m", str(args.goal_tolerance_m)]
         child = subprocess.Popen(command)
         stop = _forward_signals_to(child)
         returncode = child.wait()
@@ -261,11 +267,23 @@ def main(argv: list[str] | None = None) -> int:
         default=0.3,
         help="how far each goal control point lies from the start's, at most (metres)",
     )
+    parser.add_argument(
+        "--goal-tolerance-m",
+        type=float,
+        default=0.01,
+        help="a trial ends when the planner's estimate is this close to the goal (metres)",
+    )
     parser.add_argument("--trial-timeout", type=float, default=3600.0, help="wall seconds")
     parser.add_argument("--out", default="runs/experiment_manipulation")
     args = parser.parse_args(argv)
     if args.pairs < 1 or args.steps < 1:
         print("experiment: --pairs and --steps must be >= 1", file=sys.stderr)
+        return 2
+    if not args.goal_tolerance_m >= 0.0:
+        print(
+            f"experiment: --goal-tolerance-m is {args.goal_tolerance_m}, expected >= 0",
+            file=sys.stderr,
+        )
         return 2
     if not 0.0 <= args.goal_radius_m <= 1.0:
         print(

@@ -3,14 +3,16 @@ rosbag; ``scripts/analyze_trials`` reads such bags and writes L(t) as CSV and a 
 
     scripts/run_trial (--start-seed S | --start-state FILE) (--goal-seed G | --goal-state FILE)
                       --steps N --bag FILE
-                      [--policy mppi|random_shooting|greedy] [--image-period S] [--timeout S]
+                      [--policy mppi|random_shooting|greedy] [--goal-tolerance-m M]
+                      [--image-period S] [--timeout S]
                       [--quiet]
     scripts/analyze_trials BAG... [--csv FILE] [--plot FILE] [--json]
 
 A trial resets the simulator to the rope of seed S (or to the state in FILE, JSON with
 ``points_m`` like a goal file), latches the goal on ``/rope/goal`` with
-``/mppi_node/max_steps`` set to N, and records until mppi_node reports REACHED or STOPPED (or the
-wall-clock timeout, or Ctrl-C); it then clears the goal and closes the bag, however it ended.
+``/mppi_node/max_steps`` set to N (and ``/mppi_node/goal_tolerance_m`` to M when given), and
+records until mppi_node reports REACHED or STOPPED (or the wall-clock timeout, or Ctrl-C); it
+then clears the goal and closes the bag, however it ended.
 L(t) is the average deviation (direction-agnostic mean point distance, metres) from the goal of
 the true state (``/rope/state_true``) and of the estimated one (``/rope/state``) at the
 observation the planner used before its action t (t = actions executed so far), and after the
@@ -292,10 +294,21 @@ def run_main(argv: list[str] | None = None) -> int:
         choices=["mppi", "random_shooting", "greedy"],
         help="set /mppi_node/policy for this trial (default: leave it)",
     )
+    parser.add_argument(
+        "--goal-tolerance-m",
+        type=float,
+        help="set /mppi_node/goal_tolerance_m for this trial: done when the estimate is closer",
+    )
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     if args.steps < 0:
         print(f"run_trial: --steps is {args.steps}, expected >= 0", file=sys.stderr)
+        return 2
+    if args.goal_tolerance_m is not None and not args.goal_tolerance_m >= 0:
+        print(
+            f"run_trial: --goal-tolerance-m is {args.goal_tolerance_m}, expected >= 0",
+            file=sys.stderr,
+        )
         return 2
 
     import rosgraph  # noqa: PLC0415
@@ -388,6 +401,8 @@ def run_main(argv: list[str] | None = None) -> int:
         rospy.set_param("/mppi_node/max_steps", args.steps)
         if args.policy:
             rospy.set_param("/mppi_node/policy", args.policy)
+        if args.goal_tolerance_m is not None:
+            rospy.set_param("/mppi_node/goal_tolerance_m", args.goal_tolerance_m)
         # Let the estimators see the reset rope before the planner takes its first observation.
         rospy.sleep(1.0)
         started["stamp"] = rospy.Time.now()
