@@ -5,7 +5,7 @@
 #
 #   rosrun rope_learning_py dynamics_experiments.sh [DATA_DIR] [RUN_DIR]
 #
-# Defaults: DATA_DIR=data, RUN_DIR=runs/dynamics (relative to the repository root). About 2.5 hours
+# Defaults: DATA_DIR=data, RUN_DIR=runs/dynamics (relative to the repository root). About 3.5 hours
 # on 2 CPU cores. The shipped model is written to models/dynamics_cpu.pt.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")/../../../.." && pwd)"
@@ -23,27 +23,29 @@ rosrun panda_bullet_sim generate_dataset --kind dynamics --count 300 --steps 100
   --jobs 2 --seed 1001 --out "$DATA/dynamics_test.h5"
 
 # The recipe: phase 1 with the one-step loss, phase 2 with the 6-step rollout loss, phases 3a and
-# 3b with 20- and then 50-step rollouts, 3c with 50-step rollouts and the distance loss, each from
-# the weights of the phase before. MODEL, OUT, the last phase and extra flags for every phase.
+# 3b with 20- and then 50-step rollouts, 3c with 50-step rollouts and the distance loss, 3d and 3e
+# the same at a third of the learning rate (3e on other windows, seed 3), each from the weights of
+# the phase before. MODEL, OUT, the last phase and extra flags for every phase.
 phases() {
   local model=$1 out=$2 last=$3
   shift 3
   rosrun rope_learning_py train_dynamics --config "$CONFIGS/dynamics_cpu.yaml" --model "$model" \
     --data "$DATA/dynamics.h5" --out "$RUNS/${model}_one_step.pt" "$@"
   local previous="$RUNS/${model}_one_step.pt" phase
-  for phase in rollout rollout20 rollout50 rollout50_distance; do
-    local target="$RUNS/${model}_${phase}.pt"
+  for phase in rollout rollout20 rollout50 rollout50_distance rollout50_anneal rollout50_anneal2; do
+    local target="$RUNS/${model}_${phase}.pt" config=$phase seed=()
     [[ $phase == "$last" ]] && target=$out
-    rosrun rope_learning_py train_dynamics --config "$CONFIGS/dynamics_cpu_${phase}.yaml" \
-      --model "$model" --init "$previous" --data "$DATA/dynamics.h5" --out "$target" "$@"
+    [[ $phase == rollout50_anneal2 ]] && config=rollout50_anneal seed=(--seed 3)
+    rosrun rope_learning_py train_dynamics --config "$CONFIGS/dynamics_cpu_${config}.yaml" \
+      --model "$model" --init "$previous" --data "$DATA/dynamics.h5" --out "$target" "${seed[@]}" "$@"
     previous=$target
     [[ $phase == "$last" ]] && break
   done
 }
 
 step "bi-LSTM, cpu preset (the shipped model), all phases"
-phases bilstm models/dynamics_cpu.pt rollout50_distance
-step "MLP baseline, the same recipe"
+phases bilstm models/dynamics_cpu.pt rollout50_anneal2
+step "MLP baseline, the same recipe to phase 3c"
 phases mlp "$RUNS/mlp.pt" rollout50_distance
 step "graph-network baseline: phases 1 and 2, 3 epochs of 250 steps each (its steps cost 3 times more)"
 phases chain_graph "$RUNS/chain_graph.pt" rollout --epochs 3 --steps-per-epoch 250
