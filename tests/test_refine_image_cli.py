@@ -116,3 +116,27 @@ def test_eval_refine_photos_on_a_masked_photo(tmp_path):
     empty = subprocess.run(["rosrun", "rope_estimator_cpp", "eval_refine_photos", "--data",
                             str(tmp_path / "empty")], capture_output=True, text=True, timeout=60)
     assert empty.returncode == 1 and "no images/img*.jpg" in empty.stderr
+
+
+def test_several_starts_keep_the_one_on_the_rope_and_keep_points_needs_65(tmp_path):
+    truth = make_case(tmp_path)
+    on = truth[::6][:65] + np.array([2.0, -2.0])
+    off = on + np.array([0.0, 60.0])  # beside the rope, on the background
+    for name, points in (("on", on), ("off", off)):
+        (tmp_path / f"{name}.json").write_text(json.dumps({"points_px": points.tolist()}))
+    result = run("--image", tmp_path / "rope.png", "--init", tmp_path / "off.json",
+                 "--init", tmp_path / "on.json", "--keep-points", "--slide", 5,
+                 "--out", tmp_path / "out.json")
+    assert result.returncode == 0, result.stderr
+    out = json.loads((tmp_path / "out.json").read_text())
+    assert out["best"] == 1 and len(out["score"]) == 2 and len(out["candidates"]) == 2
+    assert out["score"][1] < out["score"][0]
+    assert distance_to(np.array(out["points_px"]), truth).mean() < 1.5
+    assert abs(out["slide_px"]) <= 5
+    result = run("--image", tmp_path / "rope.png", "--init", tmp_path / "init.json",
+                 "--keep-points", "--out", tmp_path / "out.json")
+    assert result.returncode == 1
+    assert "points_px has 10 points; --keep-points needs 65" in result.stderr
+    result = run("--image", tmp_path / "rope.png", "--init", tmp_path / "init.json",
+                 "--slide", -1, "--out", tmp_path / "out.json")
+    assert result.returncode == 2 and "--slide is -1" in result.stderr

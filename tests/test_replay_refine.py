@@ -1,0 +1,64 @@
+"""replay_refine (rope_estimator_cpp) on a small bag written here: images of a rope with its true
+state, coarse states beside it; the replay refines them back onto the rope, and a bag without the
+true state is refused with the topic named."""
+
+import json
+import subprocess
+
+import cv2
+import numpy as np
+import rosbag
+import rospy
+from sensor_msgs.msg import Image
+
+from rope_common.conversions import numpy_to_rope_state
+from rope_common.topdown_camera import TopDownCamera
+
+
+def write_bag(path, with_truth=True):
+    camera = TopDownCamera(1.0, 224)
+    s = np.linspace(0.0, 1.0, 65)
+    truth_px = np.stack([224 * (0.15 + 0.7 * s), 224 * (0.5 + 0.12 * np.sin(2 * np.pi * s))], 1)
+    truth = camera.pixel_to_table(truth_px)
+    image = np.full((224, 224, 3), 250, np.uint8)
+    cv2.polylines(image, [np.round(truth_px * 16).astype(np.int32)], False, (220, 30, 30), 4,
+                  cv2.LINE_AA, 4)
+    coarse = truth + np.array([0.01, 0.0])  # 1 cm across the rope (table x is image up)
+    with rosbag.Bag(str(path), "w") as bag:
+        for k in range(4):
+            stamp = rospy.Time(1.0 + k)
+            msg = Image(height=224, width=224, encoding="rgb8", step=224 * 3, data=image.tobytes())
+            msg.header.stamp = stamp
+            bag.write("/camera/image_topdown", msg, stamp)
+            bag.write("/rope/state_coarse", numpy_to_rope_state(coarse, stamp), stamp)
+            bag.write("/rope/state", numpy_to_rope_state(coarse, stamp), stamp)
+            if with_truth:
+                bag.write("/rope/state_true", numpy_to_rope_state(truth, stamp), stamp)
+
+
+def replay(*args):
+    return subprocess.run(["rosrun", "rope_estimator_cpp", "replay_refine", *map(str, args)],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_replay_refines_the_coarse_states_onto_the_rope(tmp_path):
+    write_bag(tmp_path / "trial.bag")
+    for extra in ([], ["--keep-better", "--slide", "5"]):
+        result = replay(tmp_path / "trial.bag", "--json", *extra)
+        assert result.returncode == 0, result.stderr
+        out = json.loads(result.stdout)
+        assert out["images"] == 4
+        assert out["coarse_median_m"] > 0.009
+        assert out["recorded_median_m"] == out["coarse_median_m"]
+        assert out["replayed_median_m"] < 0.7 * out["coarse_median_m"]  # 10 -> 5.8-6.0 mm
+    assert out["keep_better"] and out["slide_px"] == 5.0
+    assert 0.0 <= out["refined_kept_share"] <= 1.0
+
+
+def test_a_bag_without_the_true_state_is_refused(tmp_path):
+    write_bag(tmp_path / "trial.bag", with_truth=False)
+    result = replay(tmp_path / "trial.bag")
+    assert result.returncode == 1
+    assert "has no /rope/state_true messages" in result.stderr
+    result = replay(tmp_path / "trial.bag", "--frames", 0)
+    assert result.returncode == 2 and "--frames is 0" in result.stderr
