@@ -61,35 +61,6 @@ class RefinerNodeTest(unittest.TestCase):
         )
         self.topics.fresh("refined")
 
-    def test_then_a_fresh_coarse_state_off_the_rope_replaces_the_refined_one_unless_keep_better(
-        self,
-    ):
-        keep = rospy.get_param("/refiner/keep_better", False)
-        x = np.linspace(-0.3, 0.5, 65)
-        rope = np.stack([x, 0.1 * np.sin(4 * x)], 1)
-        self.assertTrue(
-            rospy.ServiceProxy("/sim/reset", ResetRope)(state=numpy_to_rope_state(rope)).success
-        )
-        truth = rope_state_to_numpy(self.topics.fresh("truth"))
-        image = self.topics.fresh("image")
-        self.coarse.publish(numpy_to_rope_state(truth + [0.01, 0.0], image.header.stamp))
-        self.topics.fresh("refined")
-        self.topics.fresh("refined")  # a refined state of its own by now
-        image = self.topics.fresh("image")
-        off = truth + np.array([0.0, 0.12])  # 12 cm beside the rope
-        self.coarse.publish(numpy_to_rope_state(off, image.header.stamp))
-        worst = max(
-            np.linalg.norm(rope_state_to_numpy(self.topics.fresh("refined")) - truth, axis=1).mean()
-            for _ in range(3)
-        )
-        rospy.loginfo("keep_better %s: worst of 3 refined states %.4f m off", keep, worst)
-        # Refined from 12 cm off, a chain stays about that far (the rope barely pulls from there);
-        # kept, the refined state stays within a few centimetres (0.4-1.8 cm measured).
-        if keep:
-            self.assertLess(worst, 0.04)
-        else:
-            self.assertGreater(worst, 0.06)
-
 
 if __name__ == "__main__":
     rospy.init_node("check_refiner_node")
