@@ -37,6 +37,12 @@ int fail(const std::string& message, int code = 1) {
   return code;
 }
 
+nlohmann::json pointsJson(const rope_estimator_cpp::PixelPoints& points) {
+  nlohmann::json out = nlohmann::json::array();
+  for (Eigen::Index i = 0; i < points.rows(); ++i) out.push_back({points(i, 0), points(i, 1)});
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -158,9 +164,7 @@ int main(int argc, char** argv) {
     const double wall_ms = times.size() % 2 ? times[times.size() / 2]
                                             : 0.5 * (times[times.size() / 2 - 1] + times[times.size() / 2]);
     nlohmann::json out;
-    out["points_px"] = nlohmann::json::array();
-    for (Eigen::Index i = 0; i < result.points.rows(); ++i)
-      out["points_px"].push_back({result.points(i, 0), result.points(i, 1)});
+    out["points_px"] = pointsJson(result.points);
     out["loss"] = result.loss;
     out["image_loss"] = result.image_loss;
     out["iterations"] = result.iterations;
@@ -177,9 +181,7 @@ int main(int argc, char** argv) {
       out["candidates"] = nlohmann::json::array();
       for (const auto& candidate : choice.results) {
         nlohmann::json c;
-        c["points_px"] = nlohmann::json::array();
-        for (Eigen::Index i = 0; i < candidate.points.rows(); ++i)
-          c["points_px"].push_back({candidate.points(i, 0), candidate.points(i, 1)});
+        c["points_px"] = pointsJson(candidate.points);
         c["loss"] = candidate.loss;
         c["iterations"] = candidate.iterations;
         out["candidates"].push_back(c);
