@@ -65,6 +65,7 @@ if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
   add_rostest(test/rectify_node.test DEPENDENCIES rectify_node)
   add_rostest(test/refiner_node.test DEPENDENCIES refiner_node)
+  add_rostest(test/refiner_node_tracking.test DEPENDENCIES refiner_node)
   foreach(name rope_renderer color_model image_loss chain_regularizer rope_refiner
                topdown_rectifier vector_math)
     catkin_add_gtest(test_${name} test/test_${name}.cpp)

@@ -4,6 +4,10 @@
 // refined state (warm start), and publishes rope/state with per-point confidence and markers.
 // With ~keep_better, a fresh coarse estimate no longer simply replaces the refined state: both are
 // refined and the one the image explains best (RopeRefiner::refineCandidates) goes on.
+// With ~track_predicted, the planner's rope/state_predicted (the state its dynamics model expects
+// after the action it has just executed) starts the first frame stamped from its stamp to
+// ~predicted_hold_s after it, and the frames after that in the window warm-start from the
+// refined state: the coarse estimate is not used there (with ~keep_better it competes).
 // Thin adapter over RopeRefiner; malformed input is logged with the reason and dropped.
 #include <mutex>
 #include <optional>
@@ -50,14 +54,21 @@ class RefinerNode {
     pnh.param("clip_occlusion", options.loss.clip_occlusion, options.loss.clip_occlusion);
     pnh.param("match_tolerance_s", match_tolerance_s_, 1.0);
     pnh.param("keep_better", keep_better_, false);
+    pnh.param("track_predicted", track_predicted_, false);
+    pnh.param("predicted_hold_s", predicted_hold_s_, 3.0);
+    if (!(predicted_hold_s_ > 0.0))
+      throw std::invalid_argument("~predicted_hold_s is " + std::to_string(predicted_hold_s_) + ", expected > 0");
     ROS_INFO("~loss = %s, ~sigma_px = %g, ~iterations = %d, ~rigid_iterations = %d, ~model_refresh = %d, "
-             "~slide_px = %g, ~clip_occlusion = %d, ~match_tolerance_s = %g, ~keep_better = %d",
+             "~slide_px = %g, ~clip_occlusion = %d, ~match_tolerance_s = %g, ~keep_better = %d, "
+             "~track_predicted = %d, ~predicted_hold_s = %g",
              loss.c_str(), options.loss.sigma_px, options.max_iterations, options.rigid_iterations,
-             options.model_refresh, options.slide_px, options.loss.clip_occlusion, match_tolerance_s_, keep_better_);
+             options.model_refresh, options.slide_px, options.loss.clip_occlusion, match_tolerance_s_, keep_better_,
+             track_predicted_, predicted_hold_s_);
     refiner_ = std::make_unique<RopeRefiner>(options);
     state_pub_ = nh.advertise<rope_msgs::RopeState>("rope/state", 5);
     markers_pub_ = nh.advertise<visualization_msgs::MarkerArray>("rope/markers", 2);
     coarse_sub_ = nh.subscribe("rope/state_coarse", 5, &RefinerNode::onCoarse, this);
+    if (track_predicted_) predicted_sub_ = nh.subscribe("rope/state_predicted", 5, &RefinerNode::onPredicted, this);
     image_sub_ = nh.subscribe("camera/image_topdown", 2, &RefinerNode::onImage, this);
   }
 
@@ -71,6 +82,25 @@ class RefinerNode {
     } catch (const rope_common::MessageError& error) {
       ROS_ERROR("dropped a coarse state: %s", error.what());
     }
+  }
+
+  void onPredicted(const rope_msgs::RopeState& msg) {
+    try {
+      const rope_common::RopePoints points = rope_common::ropeStateToEigen(msg, "rope/state_predicted");
+      std::lock_guard<std::mutex> lock(mutex_);
+      predicted_ = points;
+      predicted_stamp_ = msg.header.stamp;
+      predicted_used_ = false;
+    } catch (const rope_common::MessageError& error) {
+      ROS_ERROR("dropped a predicted state: %s", error.what());
+    }
+  }
+
+  /// Whether a frame stamped `stamp` lies in the window of the last prediction (caller locks).
+  bool inPredictedWindow(const ros::Time& stamp) const {
+    if (!predicted_) return false;
+    const double after = (stamp - predicted_stamp_).toSec();
+    return after >= -kPredictedLeadS && after <= predicted_hold_s_;
   }
 
   void onImage(const sensor_msgs::ImageConstPtr& msg) {
@@ -92,7 +122,23 @@ class RefinerNode {
       // Perception is slower than the camera: its estimate of frame k usually arrives after this
       // node has had frame k, so a fresh coarse state starts a later frame (the rope moves little
       // in that time, and the image loss corrects the rest) instead of waiting to be matched.
-      if (coarse_ && std::abs((coarse_stamp_ - msg->header.stamp).toSec()) <= match_tolerance_s_) {
+      if (track_predicted_ && inPredictedWindow(msg->header.stamp) && (last_ || !predicted_used_)) {
+        // Tracking: the prediction (once), then the refined state; a fresh coarse state only
+        // competes with keep_better.
+        const rope_common::RopePoints tracked = predicted_used_ ? *last_ : *predicted_;
+        predicted_used_ = true;
+        ++tracked_frames_;
+        const bool fresh =
+            coarse_ && std::abs((coarse_stamp_ - msg->header.stamp).toSec()) <= match_tolerance_s_;
+        if (keep_better_ && fresh) {
+          start = coarse_;
+          warm = tracked;
+        } else {
+          start = tracked;
+        }
+        if (fresh) coarse_.reset();
+        ROS_INFO_THROTTLE(30.0, "%d frames started from the planner's prediction or tracked from it", tracked_frames_);
+      } else if (coarse_ && std::abs((coarse_stamp_ - msg->header.stamp).toSec()) <= match_tolerance_s_) {
         start = coarse_;
         coarse_.reset();  // used once; later frames warm-start from the refined state
         if (keep_better_ && last_) warm = last_;  // refined too; the better of the two goes on
@@ -145,12 +191,19 @@ class RefinerNode {
   std::unique_ptr<RopeRefiner> refiner_;
   double match_tolerance_s_ = 1.0;
   bool keep_better_ = false;
-  int coarse_kept_ = 0, warm_kept_ = 0;
+  bool track_predicted_ = false;
+  double predicted_hold_s_ = 3.0;
+  /// A frame stamped this long before the prediction still counts (the action's last sample).
+  static constexpr double kPredictedLeadS = 0.05;
+  int coarse_kept_ = 0, warm_kept_ = 0, tracked_frames_ = 0;
+  bool predicted_used_ = false;
+  std::optional<rope_common::RopePoints> predicted_;
+  ros::Time predicted_stamp_;
   std::mutex mutex_;
   std::optional<rope_common::RopePoints> coarse_, last_;
   ros::Time coarse_stamp_;
   ros::Publisher state_pub_, markers_pub_;
-  ros::Subscriber coarse_sub_, image_sub_;
+  ros::Subscriber coarse_sub_, predicted_sub_, image_sub_;
 };
 
 }  // namespace
