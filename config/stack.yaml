@@ -24,6 +24,8 @@ perception_node:
 
 refiner_node:
   loss: gmm
+  track_predicted: true   # start from mppi_node's predicted state after each action (tracking)
+  predicted_hold_s: 3.0   # sim seconds a prediction starts and warm-starts frames (> settle_time_s)
 
 dynamics_server:
   device: auto

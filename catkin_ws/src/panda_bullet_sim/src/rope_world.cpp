@@ -372,7 +372,7 @@ void RopeWorld::checkStable() const {
   }
   const double length = currentLength();
   if (length > params_.length_m * (1.0 + params_.max_stretch))
-    throw RopeInstabilityError(join("rope is stretched to ", length, " m, ",
+    throw RopeStretchError(join("rope is stretched to ", length, " m, ",
                                     100.0 * (length / params_.length_m - 1.0), " % over its ",
                                     params_.length_m, " m (max_stretch ",
                                     100.0 * params_.max_stretch, " %)"));

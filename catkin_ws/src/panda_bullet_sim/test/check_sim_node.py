@@ -1,6 +1,8 @@
 #!/usr/bin/env python3
-"""rostest node for sim_node.test: services, topics and the trajectory action of sim_node."""
+"""rostest node for sim_node.test (services, topics and the trajectory action of sim_node) and,
+with --stretch, for sim_node_stretch.test (a pull that over-stretches the rope)."""
 
+import sys
 import time
 import unittest
 
@@ -154,6 +156,39 @@ class SimNodeTest(unittest.TestCase):
         self.fresh("/rope/state_true")
 
 
+class StretchTest(SimNodeTest):
+    """Runs under sim_node_stretch.test, where max_stretch is 0.3 %."""
+
+    test_1_reset_and_the_topics = None
+    test_2_grasp_move_release_moves_the_rope = None
+    test_3_bad_requests_are_answered_and_the_node_keeps_serving = None
+
+    def test_an_over_stretching_pull_stops_the_arm_and_keeps_the_rope(self) -> None:
+        self.assertTrue(self.reset(state=numpy_to_rope_state(self.straight_rope())).success)
+        now = list(self.fresh("/joint_states").position)
+        result = self.run_trajectory(trajectory((now, 0.0), (ABOVE, 2.5), (DOWN, 3.5)))
+        self.assertEqual(result.error_code, FollowTrajectoryResult.SUCCESSFUL, result.message)
+        self.assertTrue(self.grasp(width_m=0.0, force_n=20.0).success)
+        before = rope_state_to_numpy(self.fresh("/rope/state_true"))
+        result = self.run_trajectory(trajectory((DOWN, 0.0), (MOVED, 1.0)))
+        self.assertEqual(result.error_code, FollowTrajectoryResult.EXECUTION_FAILED, result.message)
+        self.assertIn("rope is stretched to", result.message)
+        self.assertTrue(self.release(width_m=0.08).success)
+        # Let go, the rope springs back under the limit and stays where it lay: the far halves
+        # of the rope are within a few centimetres of where they were, and stay there.
+        first = self.fresh("/rope/state_true")
+        for _ in range(40):  # about 4 simulated seconds at 10 Hz
+            later = self.fresh("/rope/state_true")
+        self.assertGreater((later.header.stamp - first.header.stamp).to_sec(), 3.0)
+        after = rope_state_to_numpy(later)
+        drift = np.linalg.norm(after - before, axis=1)
+        self.assertLess(drift[[0, 10, 54, 64]].max(), 0.03, drift)
+        self.assertLess(drift.max(), 0.05, drift)
+
+
 if __name__ == "__main__":
     rospy.init_node("check_sim_node")
-    rostest.rosrun("panda_bullet_sim", "sim_node", SimNodeTest)
+    if "--stretch" in sys.argv:
+        rostest.rosrun("panda_bullet_sim", "sim_node_stretch", StretchTest)
+    else:
+        rostest.rosrun("panda_bullet_sim", "sim_node", SimNodeTest)

@@ -107,7 +107,7 @@ TEST_F(RopeWorldTest, InstabilityIsReportedNotReturned) {
       world.step();
     }
     world.checkStable();
-  } catch (const RopeInstabilityError& error) {
+  } catch (const RopeStretchError& error) {  // a RopeInstabilityError that says it was a pull
     raised = true;
     EXPECT_NE(std::string(error.what()).find("stretched"), std::string::npos) << error.what();
   }

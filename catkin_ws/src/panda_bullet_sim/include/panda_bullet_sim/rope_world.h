@@ -32,6 +32,13 @@ class RopeInstabilityError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// The rope is finite and on the table but stretched beyond `max_stretch`: pulled too hard (an
+/// arm that drags it against the table's friction), not a diverged simulation.
+class RopeStretchError : public RopeInstabilityError {
+ public:
+  using RopeInstabilityError::RopeInstabilityError;
+};
+
 /// What one scripted action did.
 struct ActionReport {
   int sim_node = -1;            ///< simulation node that was grasped
@@ -99,7 +106,8 @@ class RopeWorld {
   void step();
   /// Steps until settled or settle_timeout_s; returns whether it settled.
   bool settle();
-  /// Throws RopeInstabilityError unless the rope is finite, above the table and not stretched.
+  /// Throws RopeInstabilityError unless the rope is finite and above the table, and
+  /// RopeStretchError (a RopeInstabilityError) when it is stretched beyond `max_stretch`.
   void checkStable() const;
 
  private:

@@ -108,6 +108,8 @@ class SimNode {
     if (!(clock_rate_hz_ > 0.0)) throw std::invalid_argument("~clock_rate_hz must be positive");
     capture_radius_m_ = param<double>(pnh, "grasp_capture_radius_m", 0.02);
     publish_topdown_ = param<bool>(pnh, "publish_topdown", false);
+    stretch_reset_s_ = param<double>(pnh, "stretch_reset_s", 5.0);
+    if (!(stretch_reset_s_ > 0.0)) throw std::invalid_argument("~stretch_reset_s must be positive");
     nh.param("/use_sim_time", use_sim_time_, false);
     if (!(rate_hz_ > 0.0)) throw std::invalid_argument("~publish_rate_hz must be positive");
     if (!(real_time_factor_ >= 0.0)) throw std::invalid_argument("~real_time_factor must be >= 0");
@@ -153,6 +155,13 @@ class SimNode {
     static_tf_.sendTransform(toTransform(camera_.pose_in_table, "table", "camera_optical", ros::Time(0)));
   }
 
+  /// A new random rope after a failed simulation step (caller holds mutex_).
+  void resetAfterInstability() {
+    std::mt19937_64 rng(++seed_);
+    world_->resetRandom(rng);
+    stretched_since_s_ = -1.0;
+  }
+
   void run() {
     const double dt = world_->params().time_step_s;
     ros::Time sim_time(1.0);  // with /use_sim_time the clock starts at 1 s
@@ -173,11 +182,26 @@ class SimNode {
         }
         try {
           world_->step();
+          if (stretched_since_s_ >= 0.0 &&
+              world_->currentLength() <= world_->params().length_m * (1.0 + world_->params().max_stretch))
+            stretched_since_s_ = -1.0;
+        } catch (const RopeStretchError& error) {
+          // Pulled too hard: the arm stops where it is (the trajectory is aborted) and the rope
+          // stays as it lies; only a stretch that outlasts ~stretch_reset_s re-lays the rope.
+          if (trajectory_active_) {
+            ROS_ERROR_STREAM("trajectory stopped: " << error.what());
+            finished = endTrajectory(-7, error.what());
+          }
+          if (stretched_since_s_ < 0.0) stretched_since_s_ = world_->simTime();
+          if (world_->simTime() - stretched_since_s_ > stretch_reset_s_) {
+            ROS_ERROR_STREAM("the rope stayed stretched for " << stretch_reset_s_
+                             << " s (~stretch_reset_s): " << error.what() << "; resetting the rope");
+            resetAfterInstability();
+          }
         } catch (const RopeInstabilityError& error) {
           ROS_ERROR_STREAM("simulation unstable: " << error.what() << "; resetting the rope");
           if (trajectory_active_) finished = endTrajectory(-7, error.what());
-          std::mt19937_64 rng(++seed_);
-          world_->resetRandom(rng);
+          resetAfterInstability();
         }
         simulated += dt;
       }
@@ -375,6 +399,8 @@ class SimNode {
   double trajectory_start_s_ = 0.0;
   bool trajectory_active_ = false;
   unsigned seed_ = 0;
+  double stretch_reset_s_ = 5.0;  ///< how long a stretched rope is left alone before a reset
+  double stretched_since_s_ = -1.0;  ///< world time the rope's stretch began (< 0: not stretched)
   double rate_hz_ = 10.0, real_time_factor_ = 1.0, clock_rate_hz_ = 100.0, capture_radius_m_ = 0.02;
   bool publish_topdown_ = false, use_sim_time_ = false;
   std::mt19937_64 noise_rng_{7};
