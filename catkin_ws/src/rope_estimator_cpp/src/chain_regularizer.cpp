@@ -28,6 +28,19 @@ double ChainRegularizer::evaluate(const PixelPoints& points, PixelPoints* gradie
     gradient->row(j + 1) += g;
     gradient->row(j) -= g;
   }
+  if (options_.rope_length_px > 0.0) {
+    // dR/dl_j = 2 w (L / L0 - 1) / L0 for every segment.
+    const double total = lengths.sum();
+    const double excess = total / options_.rope_length_px - 1.0;
+    r += options_.rope_length_weight * excess * excess;
+    const double dr_dl = 2.0 * options_.rope_length_weight * excess / options_.rope_length_px;
+    for (Eigen::Index j = 0; j < segments; ++j) {
+      if (lengths[j] <= 0.0) continue;
+      const Eigen::RowVector2d g = dr_dl * (points.row(j + 1) - points.row(j)) / lengths[j];
+      gradient->row(j + 1) += g;
+      gradient->row(j) -= g;
+    }
+  }
   const double c_max = std::cos(options_.max_bend_rad);
   for (Eigen::Index i = 1; i + 1 < n; ++i) {
     const Eigen::RowVector2d e1 = points.row(i) - points.row(i - 1);

@@ -40,5 +40,40 @@ TEST(ChainRegularizerTest, PenalisesStretchAndSharpBendsWithTheRightGradient) {
   EXPECT_THROW(r.evaluate(same, &unused), std::invalid_argument);
 }
 
+TEST(ChainRegularizerTest, AKnownRopeLengthPenalisesAChainOfAnotherLength) {
+  PixelPoints p(10, 2);
+  for (int i = 0; i < 10; ++i) p.row(i) << 3.0 * i, 0.0;  // 27 px, even and straight
+  ChainRegularizerOptions options;
+  options.rope_length_px = 27.0;
+  PixelPoints g = PixelPoints::Zero(10, 2);
+  EXPECT_NEAR(ChainRegularizer(options).evaluate(p, &g), 0.0, 1e-12);
+  EXPECT_NEAR(g.norm(), 0.0, 1e-12);
+  options.rope_length_px = 27.0 / 1.1;  // the chain is 10 % too long
+  g.setZero();
+  const double value = ChainRegularizer(options).evaluate(p, &g);
+  EXPECT_NEAR(value, options.rope_length_weight * 0.01, 1e-9 * options.rope_length_weight);
+  // Descent (-g) moves the two ends inward, shortening the chain, and the middle not at all.
+  EXPECT_LT(g(0, 0), 0.0);
+  EXPECT_GT(g(9, 0), 0.0);
+  EXPECT_NEAR(g.middleRows(1, 8).norm(), 0.0, 1e-9);
+  // Finite differences on a jittered chain with every term active.
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> jitter(-2.0, 2.0);
+  for (int i = 0; i < 10; ++i) p.row(i) << 3.0 * i + jitter(rng), jitter(rng);
+  const ChainRegularizer r(options);
+  g.setZero();
+  r.evaluate(p, &g);
+  const double h = 1e-6;
+  for (int i = 0; i < 10; ++i) {
+    for (int c = 0; c < 2; ++c) {
+      PixelPoints plus = p, minus = p, unused = PixelPoints::Zero(10, 2);
+      plus(i, c) += h;
+      minus(i, c) -= h;
+      const double numeric = (r.evaluate(plus, &unused) - r.evaluate(minus, &unused)) / (2 * h);
+      EXPECT_NEAR(g(i, c), numeric, 1e-5 * std::max(1.0, std::abs(numeric))) << i << "," << c;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace rope_estimator_cpp

@@ -115,3 +115,21 @@ def test_bad_input_is_rejected():
         image_loss(torch.zeros(1, 8, 8, 3), torch.full((1, 65, 2), math.nan))
     with pytest.raises(ValueError, match="kind is 'l1'"):
         ImageLossOptions(kind="l1")
+
+
+def test_chain_regularizer_holds_a_known_rope_length():
+    from rope_learning.image_refiner import RefinerOptions, chain_regularizer
+
+    x = torch.arange(10, dtype=torch.float64) * 3.0
+    chain = torch.stack([x, torch.zeros_like(x)], -1)[None]  # 27 px, even and straight
+    assert float(chain_regularizer(chain, RefinerOptions())) == pytest.approx(0.0, abs=1e-12)
+    exact = RefinerOptions(rope_length_px=27.0)
+    assert float(chain_regularizer(chain, exact)) == pytest.approx(0.0, abs=1e-12)
+    short = RefinerOptions(rope_length_px=27.0 / 1.1)  # the chain is 10 % too long
+    expected = short.rope_length_weight * 0.01
+    assert float(chain_regularizer(chain, short)) == pytest.approx(expected, rel=1e-9)
+    chain.requires_grad_(True)
+    chain_regularizer(chain, short).sum().backward()
+    grad = chain.grad[0]
+    assert grad[0, 0] < 0 < grad[-1, 0]  # descent moves the ends inward
+    assert float(grad[1:-1].abs().max()) < 1e-9

@@ -52,6 +52,16 @@ class RefinerNode {
                                   ", ~model_refresh " + std::to_string(options.model_refresh) +
                                   ": expected >= 1, >= 0 and >= 1");
     pnh.param("clip_occlusion", options.loss.clip_occlusion, options.loss.clip_occlusion);
+    double rope_length_m = 0.0;
+    pnh.param("rope_length_m", rope_length_m, 0.0);
+    pnh.param("rope_length_weight", options.regularizer.rope_length_weight, options.regularizer.rope_length_weight);
+    if (!(rope_length_m >= 0.0) || !(options.regularizer.rope_length_weight >= 0.0))
+      throw std::invalid_argument("~rope_length_m is " + std::to_string(rope_length_m) + " and ~rope_length_weight " +
+                                  std::to_string(options.regularizer.rope_length_weight) + ": expected >= 0 (0 m: unknown)");
+    options.regularizer.rope_length_px = rope_length_m * camera_->sizePx() / workspace_m;
+    ROS_INFO("~rope_length_m = %g (%g px)%s, ~rope_length_weight = %g", rope_length_m,
+             options.regularizer.rope_length_px, rope_length_m > 0.0 ? "" : ": unknown, the image decides",
+             options.regularizer.rope_length_weight);
     pnh.param("match_tolerance_s", match_tolerance_s_, 1.0);
     pnh.param("keep_better", keep_better_, false);
     pnh.param("track_predicted", track_predicted_, false);

@@ -69,6 +69,8 @@ int main(int argc, char** argv) {
       else if (arg == "--em-iterations") options.loss.em_iterations = std::stoi(value());
       else if (arg == "--bending-weight") options.regularizer.bending_weight = std::stod(value());
       else if (arg == "--max-bend") options.regularizer.max_bend_rad = std::stod(value());
+      else if (arg == "--rope-length-px") options.regularizer.rope_length_px = std::stod(value());
+      else if (arg == "--rope-length-weight") options.regularizer.rope_length_weight = std::stod(value());
       else if (arg == "--sigma") options.loss.sigma_px = std::stod(value());
       else if (arg == "--no-clip") options.loss.clip_occlusion = false;
       else if (arg == "--model-refresh") options.model_refresh = std::stoi(value());
@@ -96,6 +98,12 @@ int main(int argc, char** argv) {
     if (!(options.fit_radius_sigmas > 0))
       throw std::invalid_argument("--fit-radius-sigmas must be positive");
     if (!(options.slide_px >= 0)) throw std::invalid_argument("--slide is " + std::to_string(options.slide_px) + ", expected >= 0");
+    if (!(options.regularizer.rope_length_px >= 0))
+      throw std::invalid_argument("--rope-length-px is " + std::to_string(options.regularizer.rope_length_px) +
+                                  ", expected >= 0 (0: unknown)");
+    if (!(options.regularizer.rope_length_weight >= 0))
+      throw std::invalid_argument("--rope-length-weight is " + std::to_string(options.regularizer.rope_length_weight) +
+                                  ", expected >= 0");
     if (repeat < 1) throw std::invalid_argument("--repeat is " + std::to_string(repeat) + ", expected at least 1");
   } catch (const std::exception& error) {
     return fail(std::string(error.what()) +
@@ -103,7 +111,7 @@ int main(int argc, char** argv) {
                     "[--iterations N] [--rigid-iterations N] [--rigid-sigma-scale S] [--step PX] "
                     "[--em-iterations N] [--bending-weight W] [--max-bend RAD] [--sigma PX] "
                     "[--model-refresh N] [--fit-radius-sigmas S] [--no-clip] [--fixed-iterations] [--repeat N] "
-                    "[--keep-points] [--slide PX]",
+                    "[--keep-points] [--slide PX] [--rope-length-px PX [--rope-length-weight W]]",
                 2);
   }
   options.loss.kind = loss == "gmm" ? rope_estimator_cpp::LossKind::kGmm : rope_estimator_cpp::LossKind::kL2;

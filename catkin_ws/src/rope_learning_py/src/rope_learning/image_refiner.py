@@ -34,6 +34,8 @@ class RefinerOptions:
     length_weight: float = 200.0
     bending_weight: float = 200.0
     max_bend_rad: float = 1.0
+    rope_length_px: float = 0.0  # the rope's known length (0: unknown, the image decides)
+    rope_length_weight: float = 2.0e4
     max_iterations: int = 40
     step_px: float = 0.5
     step_decay: float = 0.5
@@ -45,7 +47,8 @@ class RefinerOptions:
 
 
 def chain_regularizer(points: torch.Tensor, options: RefinerOptions) -> torch.Tensor:
-    """Equal segment lengths and bounded bending, per rope (B,); points (B, N, 2) in pixels."""
+    """Equal segment lengths and bounded bending, per rope (B,); points (B, N, 2) in pixels; with
+    ``rope_length_px`` > 0 also the chain's length held to it (as the C++ ChainRegularizer)."""
     e = points[:, 1:] - points[:, :-1]
     lengths = e.norm(dim=-1)
     rel = lengths / lengths.mean(dim=1, keepdim=True) - 1.0
@@ -53,7 +56,11 @@ def chain_regularizer(points: torch.Tensor, options: RefinerOptions) -> torch.Te
     e1, e2 = e[:, :-1], e[:, 1:]
     cos = (e1 * e2).sum(-1) / (e1.norm(dim=-1) * e2.norm(dim=-1)).clamp(min=1e-12)
     excess = (math.cos(options.max_bend_rad) - cos).clamp(min=0.0)
-    return r + options.bending_weight * (excess**2).sum(1)
+    r = r + options.bending_weight * (excess**2).sum(1)
+    if options.rope_length_px > 0:
+        relative = lengths.sum(1) / options.rope_length_px - 1.0
+        r = r + options.rope_length_weight * relative**2
+    return r
 
 
 class _HeldModel:
