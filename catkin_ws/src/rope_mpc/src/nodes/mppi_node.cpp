@@ -69,6 +69,11 @@ class MppiNode {
     }
     settle_time_s_ = param(pnh, "settle_time_s", 1.0);
     retry_wait_s_ = param(pnh, "retry_wait_s", 1.0);
+    // A policy that keeps choosing actions the arm cannot do (greedy on the same unreachable
+    // node, say) would otherwise never end its trial: failures are not steps.
+    max_failed_actions_ = param(pnh, "max_failed_actions", 20);
+    if (max_failed_actions_ < 1)
+      throw std::invalid_argument("~max_failed_actions is " + std::to_string(max_failed_actions_) + ", expected >= 1");
     execute_ = param(pnh, "execute", true);
     ExecutorParams exec;
     exec.approach_height_m = param(pnh, "approach_height_m", exec.approach_height_m);
@@ -195,6 +200,7 @@ class MppiNode {
         goal_ = points;
         if (!policy.empty()) policy_ = policy;
         steps_ = 0;
+        failed_actions_ = 0;
         done_ = false;
         // The first plan starts from an observation made after the goal came (a trial resets
         // the rope just before: what the estimators said earlier is stale).
@@ -272,7 +278,15 @@ class MppiNode {
     }
     for (int a = 0; a < actions_per_plan_; ++a) {
       const RopePoints& before = a == 0 ? state : predicted[a - 1];
-      if (!executeAction(before, plan.grasp_node, plan.actions.row(a).transpose())) return;
+      if (!executeAction(before, plan.grasp_node, plan.actions.row(a).transpose())) {
+        if (++failed_actions_ >= max_failed_actions_) {
+          done_ = true;
+          publishStatus(Status::STOPPED, std::to_string(failed_actions_.load()) +
+                                             " actions in a row failed (~max_failed_actions)");
+        }
+        return;
+      }
+      failed_actions_ = 0;
       ++steps_;
       predicted_pub_.publish(rope_common::eigenToRopeState(predicted[a], ros::Time::now()));
     }
@@ -428,6 +442,8 @@ class MppiNode {
   ros::Time state_stamp_, observe_after_;
   std::optional<panda_model::JointVector> joints_;
   std::atomic<int> steps_{0};
+  std::atomic<int> failed_actions_{0};  ///< failed actions since the last one executed
+  int max_failed_actions_ = 20;
   std::atomic<bool> done_{false};
   double average_m_ = NAN, maximum_m_ = NAN, planning_time_s_ = 0.0;
 
