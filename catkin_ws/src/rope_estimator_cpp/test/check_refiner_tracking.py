@@ -37,7 +37,8 @@ class RefinerTrackingTest(unittest.TestCase):
         self.last_image_stamp: rospy.Time | None = None
         rospy.Subscriber("/camera/image_topdown", Image, self.on_image, queue_size=1)
         deadline = time.monotonic() + 30
-        while self.coarse_pub.get_num_connections() == 0 or self.predicted_pub.get_num_connections() == 0:
+        publishers = (self.coarse_pub, self.predicted_pub)
+        while any(p.get_num_connections() == 0 for p in publishers):
             self.assertLess(time.monotonic(), deadline, "refiner_node does not subscribe")
             time.sleep(0.05)
 
