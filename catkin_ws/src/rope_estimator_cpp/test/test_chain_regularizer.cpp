@@ -8,6 +8,22 @@
 namespace rope_estimator_cpp {
 namespace {
 
+/// The regulariser's gradient at `p` against central finite differences.
+void expectGradientMatchesFiniteDifferences(const ChainRegularizer& r, const PixelPoints& p) {
+  PixelPoints g = PixelPoints::Zero(p.rows(), 2);
+  r.evaluate(p, &g);
+  const double h = 1e-6;
+  for (Eigen::Index i = 0; i < p.rows(); ++i) {
+    for (int c = 0; c < 2; ++c) {
+      PixelPoints plus = p, minus = p, unused = PixelPoints::Zero(p.rows(), 2);
+      plus(i, c) += h;
+      minus(i, c) -= h;
+      const double numeric = (r.evaluate(plus, &unused) - r.evaluate(minus, &unused)) / (2 * h);
+      EXPECT_NEAR(g(i, c), numeric, 1e-5 * std::max(1.0, std::abs(numeric))) << i << "," << c;
+    }
+  }
+}
+
 TEST(ChainRegularizerTest, ZeroForAnEvenGentleChain) {
   PixelPoints p(10, 2);
   for (int i = 0; i < 10; ++i) p.row(i) << 3.0 * i, 0.0;
@@ -26,16 +42,7 @@ TEST(ChainRegularizerTest, PenalisesStretchAndSharpBendsWithTheRightGradient) {
   PixelPoints g = PixelPoints::Zero(12, 2);
   const double value = r.evaluate(p, &g);
   EXPECT_GT(value, 0.0);
-  const double h = 1e-6;
-  for (int i = 0; i < 12; ++i) {
-    for (int c = 0; c < 2; ++c) {
-      PixelPoints plus = p, minus = p, unused = PixelPoints::Zero(12, 2);
-      plus(i, c) += h;
-      minus(i, c) -= h;
-      const double numeric = (r.evaluate(plus, &unused) - r.evaluate(minus, &unused)) / (2 * h);
-      EXPECT_NEAR(g(i, c), numeric, 1e-5 * std::max(1.0, std::abs(numeric))) << i << "," << c;
-    }
-  }
+  expectGradientMatchesFiniteDifferences(r, p);
   PixelPoints same = PixelPoints::Zero(4, 2), unused = PixelPoints::Zero(4, 2);
   EXPECT_THROW(r.evaluate(same, &unused), std::invalid_argument);
 }
@@ -60,19 +67,7 @@ TEST(ChainRegularizerTest, AKnownRopeLengthPenalisesAChainOfAnotherLength) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> jitter(-2.0, 2.0);
   for (int i = 0; i < 10; ++i) p.row(i) << 3.0 * i + jitter(rng), jitter(rng);
-  const ChainRegularizer r(options);
-  g.setZero();
-  r.evaluate(p, &g);
-  const double h = 1e-6;
-  for (int i = 0; i < 10; ++i) {
-    for (int c = 0; c < 2; ++c) {
-      PixelPoints plus = p, minus = p, unused = PixelPoints::Zero(10, 2);
-      plus(i, c) += h;
-      minus(i, c) -= h;
-      const double numeric = (r.evaluate(plus, &unused) - r.evaluate(minus, &unused)) / (2 * h);
-      EXPECT_NEAR(g(i, c), numeric, 1e-5 * std::max(1.0, std::abs(numeric))) << i << "," << c;
-    }
-  }
+  expectGradientMatchesFiniteDifferences(ChainRegularizer(options), p);
 }
 
 }  // namespace
