@@ -370,13 +370,16 @@ void RopeWorld::checkStable() const {
       throw RopeInstabilityError(join("rope node ", j, " is ", -x.z(),
                                       " m under the table surface"));
   }
-  const double length = currentLength();
-  if (length > params_.length_m * (1.0 + params_.max_stretch))
+  if (stretched()) {
+    const double length = currentLength();
     throw RopeStretchError(join("rope is stretched to ", length, " m, ",
                                     100.0 * (length / params_.length_m - 1.0), " % over its ",
                                     params_.length_m, " m (max_stretch ",
                                     100.0 * params_.max_stretch, " %)"));
+  }
 }
+
+bool RopeWorld::stretched() const { return currentLength() > params_.length_m * (1.0 + params_.max_stretch); }
 
 rope_common::RopePoints RopeWorld::state() const {
   // Equal steps of rest arc length (the rope's material coordinate): point i is always the same

@@ -83,6 +83,8 @@ class RopeWorld {
   rope_common::Polyline nodePositions() const;
   /// Current rope length along its nodes, metres.
   double currentLength() const;
+  /// Whether the rope is stretched beyond `max_stretch` (what checkStable() reports).
+  bool stretched() const;
   /// Fastest node speed, m/s.
   double maxNodeSpeed() const;
   /// Simulated seconds since construction.

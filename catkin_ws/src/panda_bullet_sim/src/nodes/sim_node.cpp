@@ -182,9 +182,7 @@ class SimNode {
         }
         try {
           world_->step();
-          if (stretched_since_s_ >= 0.0 &&
-              world_->currentLength() <= world_->params().length_m * (1.0 + world_->params().max_stretch))
-            stretched_since_s_ = -1.0;
+          if (stretched_since_s_ >= 0.0 && !world_->stretched()) stretched_since_s_ = -1.0;
         } catch (const RopeStretchError& error) {
           // Pulled too hard: the arm stops where it is (the trajectory is aborted) and the rope
           // stays as it lies; only a stretch that outlasts ~stretch_reset_s re-lays the rope.
