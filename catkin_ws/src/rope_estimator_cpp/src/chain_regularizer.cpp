@@ -21,25 +21,20 @@ double ChainRegularizer::evaluate(const PixelPoints& points, PixelPoints* gradie
   const Eigen::VectorXd rel = lengths.array() / mean - 1.0;
   const double sum_sq = rel.squaredNorm();
   r += options_.length_weight * sum_sq;
+  // The known length's term adds the same 2 w' (L / L0 - 1) / L0 to every segment's dR/dl_j.
+  double known_dr_dl = 0.0;
+  if (options_.rope_length_px > 0.0) {
+    const double excess = lengths.sum() / options_.rope_length_px - 1.0;
+    r += options_.rope_length_weight * excess * excess;
+    known_dr_dl = 2.0 * options_.rope_length_weight * excess / options_.rope_length_px;
+  }
   for (Eigen::Index j = 0; j < segments; ++j) {
     if (lengths[j] <= 0.0) continue;
-    const double dr_dl = 2.0 * options_.length_weight / mean * (rel[j] - sum_sq / segments);
+    const double dr_dl =
+        2.0 * options_.length_weight / mean * (rel[j] - sum_sq / segments) + known_dr_dl;
     const Eigen::RowVector2d g = dr_dl * (points.row(j + 1) - points.row(j)) / lengths[j];
     gradient->row(j + 1) += g;
     gradient->row(j) -= g;
-  }
-  if (options_.rope_length_px > 0.0) {
-    // dR/dl_j = 2 w (L / L0 - 1) / L0 for every segment.
-    const double total = lengths.sum();
-    const double excess = total / options_.rope_length_px - 1.0;
-    r += options_.rope_length_weight * excess * excess;
-    const double dr_dl = 2.0 * options_.rope_length_weight * excess / options_.rope_length_px;
-    for (Eigen::Index j = 0; j < segments; ++j) {
-      if (lengths[j] <= 0.0) continue;
-      const Eigen::RowVector2d g = dr_dl * (points.row(j + 1) - points.row(j)) / lengths[j];
-      gradient->row(j + 1) += g;
-      gradient->row(j) -= g;
-    }
   }
   const double c_max = std::cos(options_.max_bend_rad);
   for (Eigen::Index i = 1; i + 1 < n; ++i) {

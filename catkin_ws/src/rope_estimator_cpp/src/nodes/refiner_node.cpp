@@ -132,14 +132,14 @@ class RefinerNode {
       // Perception is slower than the camera: its estimate of frame k usually arrives after this
       // node has had frame k, so a fresh coarse state starts a later frame (the rope moves little
       // in that time, and the image loss corrects the rest) instead of waiting to be matched.
+      const bool fresh =
+          coarse_ && std::abs((coarse_stamp_ - msg->header.stamp).toSec()) <= match_tolerance_s_;
       if (track_predicted_ && inPredictedWindow(msg->header.stamp) && (last_ || !predicted_used_)) {
         // Tracking: the prediction (once), then the refined state; a fresh coarse state only
         // competes with keep_better.
         const rope_common::RopePoints tracked = predicted_used_ ? *last_ : *predicted_;
         predicted_used_ = true;
         ++tracked_frames_;
-        const bool fresh =
-            coarse_ && std::abs((coarse_stamp_ - msg->header.stamp).toSec()) <= match_tolerance_s_;
         if (keep_better_ && fresh) {
           start = coarse_;
           warm = tracked;
@@ -148,7 +148,7 @@ class RefinerNode {
         }
         if (fresh) coarse_.reset();
         ROS_INFO_THROTTLE(30.0, "%d frames started from the planner's prediction or tracked from it", tracked_frames_);
-      } else if (coarse_ && std::abs((coarse_stamp_ - msg->header.stamp).toSec()) <= match_tolerance_s_) {
+      } else if (fresh) {
         start = coarse_;
         coarse_.reset();  // used once; later frames warm-start from the refined state
         if (keep_better_ && last_) warm = last_;  // refined too; the better of the two goes on
