@@ -188,3 +188,32 @@ def test_reachability_and_near_goal_errors():
         goals.goal_near_seed(1, 2, 2.0)
     with pytest.raises(goals.GoalError, match="near seed is -3"):
         goals.goal_near_seed(1, -3, 0.1)
+
+
+def test_experiment_report_keeps_a_record_per_trial_that_outlives_the_bags(tmp_path, capsys):
+    """report reads the bags once into DIR/trials records; with the bags gone the same results
+    come from the records, a trial marked done with neither is named, not counted."""
+    from rope_common import experiment  # noqa: PLC0415
+
+    (tmp_path / "bags").mkdir()
+    for method, pair, offsets in [("mppi", 0, [0.04, 0.01]), ("greedy", 0, [0.04, 0.03])]:
+        bag = experiment.bag_path(tmp_path, method, pair)
+        write_trial(str(bag), offsets)
+        bag.with_suffix(".done").write_text("{}\n")
+    first = experiment.report(tmp_path)
+    assert first["mppi"]["mean_L60_m"] == pytest.approx(0.01)
+    assert first["greedy"]["mean_L60_m"] == pytest.approx(0.03)
+    record = json.loads(experiment.curve_path(tmp_path, "mppi", 0).read_text())
+    assert record["curve"]["bag"] == "bags/mppi_pair000.bag" and record["commit"]
+    for bag in (tmp_path / "bags").glob("*.bag"):
+        bag.unlink()
+    experiment.bag_path(tmp_path, "mppi", 1).with_suffix(".done").write_text("{}\n")
+    assert experiment.report(tmp_path) == first
+    err = capsys.readouterr().err
+    assert "skipped mppi_pair001:" in err and "mppi_pair001.bag: marked done, but neither" in err
+    assert "| MPPI (ours) | 1 |" in (tmp_path / "results.md").read_text()
+    assert experiment.finished_pairs(tmp_path, "mppi") == [0, 1]
+    for marker in (tmp_path / "bags").glob("*.done"):
+        marker.unlink()
+    assert experiment.finished_pairs(tmp_path, "mppi") == [0]  # the record alone counts
+    assert experiment.report(tmp_path) == first

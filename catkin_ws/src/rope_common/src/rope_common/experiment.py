@@ -29,10 +29,15 @@ reachable_points). Independent random ropes in the 1 m workspace lie
 30-60 cm apart, farther than 60 actions of at most 3 cm can carry a whole rope, and a third of
 the workspace is out of the arm's reach. The chosen pair is written to DIR/pairs/pairNNN.json
 (seeds, both states, L(0)) and reused. A trial whose bag is in DIR/bags with its ``.done`` marker
-is skipped, so an interrupted experiment resumes where it stopped. ``report`` writes
-DIR/results.json, DIR/results.md, DIR/l_of_t.csv and DIR/l_of_t.png."""
+is skipped, so an interrupted experiment resumes where it stopped. Each finished trial's L(t) is
+also kept in DIR/trials/METHOD_pairNNN.json (with the commit that ran it), a few kilobytes, so a
+folder without its bags (the bags hold the images and are large) still reports and resumes: copy
+pairs/ and trials/ to carry an experiment to another machine (a trial with a record counts as
+done). ``report`` writes
+DIR/results.json, DIR/results.md, DIR/l_of_t.csv and DIR/l_of_t.png from those records."""
 
 import argparse
+import dataclasses
 import json
 import math
 import pathlib
@@ -55,6 +60,50 @@ LABELS = {
 
 def bag_path(out: pathlib.Path, method: str, pair: int) -> pathlib.Path:
     return out / "bags" / f"{method}_pair{pair:03d}.bag"
+
+
+def curve_path(out: pathlib.Path, method: str, pair: int) -> pathlib.Path:
+    return out / "trials" / f"{method}_pair{pair:03d}.json"
+
+
+def _commit() -> str:
+    try:
+        found = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=pathlib.Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+    except OSError:
+        return "unknown"
+    return found.stdout.strip() or "unknown"
+
+
+def finished_pairs(out: pathlib.Path, method: str) -> list[int]:
+    """The pairs whose trial with ``method`` finished: a ``.done`` marker or a record."""
+    names = [p.stem for p in (out / "bags").glob(f"{method}_pair*.done")]
+    names += [p.stem for p in (out / "trials").glob(f"{method}_pair*.json")]
+    return sorted({int(name.rsplit("_pair", 1)[1]) for name in names})
+
+
+def trial_curve(out: pathlib.Path, method: str, pair: int) -> trials.TrialCurve:
+    """A finished trial's L(t): from its record in DIR/trials, else from its bag (and then
+    recorded, so that the bag is no longer needed)."""
+    record = curve_path(out, method, pair)
+    if record.exists():
+        try:
+            return trials.TrialCurve(**json.loads(record.read_text())["curve"])
+        except (ValueError, KeyError, TypeError) as error:
+            raise trials.TrialError(f"{record}: not a trial record: {error}") from None
+    bag = bag_path(out, method, pair)
+    if not bag.exists():
+        raise trials.TrialError(f"{bag}: marked done, but neither it nor {record} is there")
+    curve = trials.analyze_bag(str(bag))
+    curve.bag = str(bag.relative_to(out)) if bag.is_relative_to(out) else str(bag)
+    record.parent.mkdir(parents=True, exist_ok=True)
+    record.write_text(json.dumps({"commit": _commit(), "curve": dataclasses.asdict(curve)}) + "\n")
+    return curve
 
 
 GOAL_SEED_OFFSET = 500000
@@ -148,11 +197,12 @@ def run_all(args: argparse.Namespace) -> int:
     if unknown:
         print(f"experiment: --methods has {unknown}, expected some of {METHODS}", file=sys.stderr)
         return 2
+    finished = {m: set(finished_pairs(out, m)) for m in methods}
     todo = [
         (pair, method)
         for pair in range(args.pairs)
         for method in methods
-        if not bag_path(out, method, pair).with_suffix(".done").exists()
+        if pair not in finished[method]
     ]
     done = args.pairs * len(methods) - len(todo)
     print(f"experiment: {done} trials recorded already, {len(todo)} to run", file=sys.stderr)
@@ -223,11 +273,11 @@ def report(out: pathlib.Path) -> dict:
     groups: dict[str, list[trials.TrialCurve]] = {}
     for method in METHODS:
         curves = []
-        for done in sorted((out / "bags").glob(f"{method}_pair*.done")):
+        for pair in finished_pairs(out, method):
             try:
-                curves.append(trials.analyze_bag(str(done.with_suffix(".bag"))))
+                curves.append(trial_curve(out, method, pair))
             except trials.TrialError as error:
-                print(f"experiment: skipped {done.with_suffix('.bag')}: {error}", file=sys.stderr)
+                print(f"experiment: skipped {method}_pair{pair:03d}: {error}", file=sys.stderr)
         if curves:
             groups[method] = curves
     if not groups:
