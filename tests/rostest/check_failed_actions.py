@@ -1,0 +1,107 @@
+#!/usr/bin/env python3
+"""rostest node for failed_actions.test: the planner's estimate is the true rope moved 6 cm
+sideways, so each grasp misses; mppi_node must stop after ~max_failed_actions (3) failures in a
+row, having executed nothing, and run again on the next goal once the estimate is right."""
+
+import math
+import threading
+import time
+import unittest
+
+import numpy as np
+import rosnode
+import rospy
+import rostest
+
+from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
+from rope_msgs.msg import PlannerStatus, RopeState
+from rope_msgs.srv import ResetRope
+
+ANGLE = math.radians(70.0)
+DIRECTION = np.array([math.cos(ANGLE), math.sin(ANGLE)])
+NORMAL = np.array([-DIRECTION[1], DIRECTION[0]])
+# A straight rope: moved along its normal no point comes near the rope itself.
+ROPE = np.array([-0.1, 0.0]) + np.linspace(-0.5, 0.5, 65)[:, None] * DIRECTION
+GOAL = ROPE - 0.05 * NORMAL
+MISS_M = 0.06  # the wrong estimate's offset, three times the grasp's 2 cm capture radius
+
+
+class FailedActionsTest(unittest.TestCase):
+    def setUp(self) -> None:
+        self.lock = threading.Lock()
+        self.statuses: list[PlannerStatus] = []
+        self.offset_m = MISS_M
+        self.estimate_pub = rospy.Publisher("/test/rope_state", RopeState, queue_size=1)
+        self.goal_pub = rospy.Publisher("/rope/goal", RopeState, queue_size=1, latch=True)
+        self.status_sub = rospy.Subscriber(
+            "/mppi/status", PlannerStatus, self.on_status, queue_size=100
+        )
+        self.true_sub = rospy.Subscriber("/rope/state_true", RopeState, self.on_true, queue_size=1)
+        self.wait_for(lambda: self.goal_pub.get_num_connections() > 0, "mppi_node", 120)
+
+    def on_status(self, msg: PlannerStatus) -> None:
+        with self.lock:
+            self.statuses.append(msg)
+
+    def on_true(self, msg: RopeState) -> None:
+        """The planner's estimate: the true rope, moved by the current offset along NORMAL."""
+        with self.lock:
+            offset = self.offset_m
+        estimate = rope_state_to_numpy(msg) + offset * NORMAL
+        self.estimate_pub.publish(numpy_to_rope_state(estimate, msg.header.stamp))
+
+    def since(self, index: int) -> list[PlannerStatus]:
+        with self.lock:
+            return list(self.statuses[index:])
+
+    def wait_for(self, condition, what: str, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                self.fail(f"timed out after {timeout:.0f} s waiting for {what}")
+            time.sleep(0.1)
+
+    def test_failed_actions_stop_the_trial_and_a_new_goal_runs_again(self) -> None:
+        rospy.wait_for_service("/dynamics/rollout", timeout=120)  # no planning failures
+        rospy.wait_for_service("/sim/reset", timeout=60)
+        reset = rospy.ServiceProxy("/sim/reset", ResetRope)(state=numpy_to_rope_state(ROPE))
+        self.assertTrue(reset.success, reset.message)
+
+        first = len(self.since(0))
+        self.goal_pub.publish(numpy_to_rope_state(GOAL, rospy.Time.now()))
+        self.wait_for(
+            lambda: any(s.state == PlannerStatus.STOPPED for s in self.since(first)),
+            "STOPPED after the failed actions",
+            180,
+        )
+        statuses = self.since(first)
+        stopped = next(s for s in statuses if s.state == PlannerStatus.STOPPED)
+        self.assertIn("3 actions in a row failed", stopped.message)
+        self.assertEqual(stopped.step, 0, "an action was executed with an estimate 6 cm off")
+        failures = [s for s in statuses if s.state == PlannerStatus.FAILED]
+        self.assertEqual(len(failures), 3, [s.message for s in failures])
+        for failure in failures:
+            self.assertTrue(
+                "grasp" in failure.message or "refused" in failure.message, failure.message
+            )
+
+        # A new goal starts a new count; with the estimate on the rope the actions are executed.
+        with self.lock:
+            self.offset_m = 0.0
+        time.sleep(1.0)
+        second = len(self.since(0))
+        self.goal_pub.publish(numpy_to_rope_state(GOAL, rospy.Time.now()))
+        self.wait_for(
+            lambda: any(s.state == PlannerStatus.STOPPED for s in self.since(second)),
+            "the second goal's trial to end",
+            180,
+        )
+        stopped = next(s for s in self.since(second) if s.state == PlannerStatus.STOPPED)
+        self.assertEqual(stopped.step, 2, stopped.message)
+        self.assertIn("max_steps", stopped.message)
+        self.assertIn("/mppi_node", rosnode.get_node_names())
+
+
+if __name__ == "__main__":
+    rospy.init_node("check_failed_actions")
+    rostest.rosrun("rope_stack_tests", "failed_actions", FailedActionsTest)
