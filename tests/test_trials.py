@@ -199,12 +199,12 @@ def test_experiment_report_keeps_a_record_per_trial_that_outlives_the_bags(tmp_p
     for method, pair, offsets in [("mppi", 0, [0.04, 0.01]), ("greedy", 0, [0.04, 0.03])]:
         bag = experiment.bag_path(tmp_path, method, pair)
         write_trial(str(bag), offsets)
-        bag.with_suffix(".done").write_text("{}\n")
+        bag.with_suffix(".done").write_text(json.dumps({"commit": "abc1234"}) + "\n")
     first = experiment.report(tmp_path)
     assert first["mppi"]["mean_L60_m"] == pytest.approx(0.01)
     assert first["greedy"]["mean_L60_m"] == pytest.approx(0.03)
     record = json.loads(experiment.curve_path(tmp_path, "mppi", 0).read_text())
-    assert record["curve"]["bag"] == "bags/mppi_pair000.bag" and record["commit"]
+    assert record["curve"]["bag"] == "bags/mppi_pair000.bag" and record["commit"] == "abc1234"
     for bag in (tmp_path / "bags").glob("*.bag"):
         bag.unlink()
     experiment.bag_path(tmp_path, "mppi", 1).with_suffix(".done").write_text("{}\n")

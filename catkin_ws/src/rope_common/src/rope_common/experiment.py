@@ -30,10 +30,10 @@ reachable_points). Independent random ropes in the 1 m workspace lie
 the workspace is out of the arm's reach. The chosen pair is written to DIR/pairs/pairNNN.json
 (seeds, both states, L(0)) and reused. A trial whose bag is in DIR/bags with its ``.done`` marker
 is skipped, so an interrupted experiment resumes where it stopped. Each finished trial's L(t) is
-also kept in DIR/trials/METHOD_pairNNN.json (with the commit that ran it), a few kilobytes, so a
-folder without its bags (the bags hold the images and are large) still reports and resumes: copy
-pairs/ and trials/ to carry an experiment to another machine (a trial with a record counts as
-done). ``report`` writes
+also kept in DIR/trials/METHOD_pairNNN.json (with the commit it ran at, from its marker), a few
+kilobytes, so a folder without its bags (they hold the images and are large) still reports and
+resumes: copy pairs/ and trials/ to carry an experiment to another machine (a trial with a
+record counts as done). ``report`` writes
 DIR/results.json, DIR/results.md, DIR/l_of_t.csv and DIR/l_of_t.png from those records."""
 
 import argparse
@@ -101,8 +101,12 @@ def trial_curve(out: pathlib.Path, method: str, pair: int) -> trials.TrialCurve:
         raise trials.TrialError(f"{bag}: marked done, but neither it nor {record} is there")
     curve = trials.analyze_bag(str(bag))
     curve.bag = str(bag.relative_to(out)) if bag.is_relative_to(out) else str(bag)
+    try:  # the commit the trial ran at, as its marker has it (None: not recorded)
+        commit = json.loads(bag.with_suffix(".done").read_text()).get("commit")
+    except (OSError, ValueError, AttributeError):
+        commit = None
     record.parent.mkdir(parents=True, exist_ok=True)
-    record.write_text(json.dumps({"commit": _commit(), "curve": dataclasses.asdict(curve)}) + "\n")
+    record.write_text(json.dumps({"commit": commit, "curve": dataclasses.asdict(curve)}) + "\n")
     return curve
 
 
@@ -207,6 +211,7 @@ def run_all(args: argparse.Namespace) -> int:
     done = args.pairs * len(methods) - len(todo)
     print(f"experiment: {done} trials recorded already, {len(todo)} to run", file=sys.stderr)
     started = time.monotonic()
+    commit = _commit()
     for n, (pair, method) in enumerate(todo):
         bag = bag_path(out, method, pair)
         try:
@@ -244,9 +249,8 @@ def run_all(args: argparse.Namespace) -> int:
             report(out)
             return 128 + stop["signal"]
         if returncode == 0:
-            bag.with_suffix(".done").write_text(
-                json.dumps({"start_seed": start_seed, "goal_seed": goal_seed}) + "\n"
-            )
+            marker = {"start_seed": start_seed, "goal_seed": goal_seed, "commit": commit}
+            bag.with_suffix(".done").write_text(json.dumps(marker) + "\n")
         else:
             print(
                 f"experiment: pair {pair} ({method}) did not finish; it runs again next time",
