@@ -67,6 +67,7 @@ def test_l_of_t_is_read_at_each_observation_the_planner_used(tmp_path):
     assert curve.steps == [0, 1, 2, 3]
     np.testing.assert_allclose(curve.true_m, [0.04, 0.03, 0.02, 0.01], atol=1e-9)
     np.testing.assert_allclose(curve.estimated_m, [0.08, 0.06, 0.04, 0.02], atol=1e-9)
+    np.testing.assert_allclose(curve.estimate_error_m, [0.04, 0.03, 0.02, 0.01], atol=1e-9)
     np.testing.assert_allclose(curve.planning_s[:3], [1.0, 2.0, 3.0])
     assert curve.outcome == "STOPPED"
     assert curve.at(0) == pytest.approx(0.04) and curve.at(60) == pytest.approx(0.01)
@@ -84,6 +85,7 @@ def test_summary_csv_and_plot(tmp_path):
     assert s["mean_L60_m"] == pytest.approx(0.02)
     assert s["share_L60_below_2cm"] == pytest.approx(0.5)
     assert s["outcomes"] == {"REACHED": 1, "STOPPED": 1}
+    assert s["mean_median_estimate_error_m"] == pytest.approx((0.025 + 0.045) / 2)
     csv_path, png_path = tmp_path / "l.csv", tmp_path / "l.png"
     assert trials.analyze_main([*paths, "--csv", str(csv_path), "--plot", str(png_path)]) == 0
     assert len(csv_path.read_text().splitlines()) == 1 + 4

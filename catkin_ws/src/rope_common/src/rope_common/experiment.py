@@ -293,15 +293,16 @@ def report(out: pathlib.Path) -> dict:
     trials.plot_curves({LABELS[m]: c for m, c in groups.items()}, str(out / "l_of_t.png"), steps)
     lines = [
         "| method | trials | mean L(0) [cm] | mean L(60) [cm] | L(60) / L(0) | L(60) < 2 cm "
-        "| mean final L [cm] | planning step [s] |",
-        "|---|---|---|---|---|---|---|---|",
+        "| mean final L [cm] | estimate error [cm] | planning step [s] |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for m, r in results.items():
         ratio = r["mean_L60_m"] / r["mean_L0_m"] if r["mean_L0_m"] > 0 else math.nan
         lines.append(
             f"| {LABELS[m]} | {r['trials']} | {r['mean_L0_m'] * 100:.2f} | "
             f"{r['mean_L60_m'] * 100:.2f} | {ratio:.2f} | {r['share_L60_below_2cm'] * 100:.0f} % | "
-            f"{r['mean_L_final_m'] * 100:.2f} | {r['mean_planning_time_s']:.2f} |"
+            f"{r['mean_L_final_m'] * 100:.2f} | {r['mean_median_estimate_error_m'] * 100:.2f} | "
+            f"{r['mean_planning_time_s']:.2f} |"
         )
     (out / "results.md").write_text("\n".join(lines) + "\n")
     return results

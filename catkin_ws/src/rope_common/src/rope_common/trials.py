@@ -69,6 +69,8 @@ class TrialCurve:
     steps: list[int] = field(default_factory=list)
     true_m: list[float] = field(default_factory=list)
     estimated_m: list[float] = field(default_factory=list)
+    # The estimate's own error at each step: its average deviation from the true state.
+    estimate_error_m: list[float] = field(default_factory=list)
     planning_s: list[float] = field(default_factory=list)
     outcome: str = "unfinished"
 
@@ -120,14 +122,17 @@ def analyze_bag(path: str) -> TrialCurve:
     if not true_states:
         raise TrialError(f"{path}: no /rope/state_true messages")
     step = 0
-    by_step: dict[int, tuple[float, float]] = {}
+    by_step: dict[int, tuple[float, float, float]] = {}
     planning_by_step: dict[int, float] = {}
     planned_step = None
 
     def record(t: float, s: int) -> None:
         true = nearest_in_time(true_states, t)
         est = nearest_in_time(estimates, t)
-        by_step[s] = (deviation(true, goal), deviation(est, goal) if est is not None else math.nan)
+        if est is None:
+            by_step[s] = (deviation(true, goal), math.nan, math.nan)
+        else:
+            by_step[s] = (deviation(true, goal), deviation(est, goal), deviation(est, true))
 
     # In the order they were recorded: a plan comes after the PLANNING status of its step (its
     # stamp is the observation it planned from), and the next status carries its planning time.
@@ -147,6 +152,7 @@ def analyze_bag(path: str) -> TrialCurve:
         curve.steps.append(s)
         curve.true_m.append(by_step[s][0])
         curve.estimated_m.append(by_step[s][1])
+        curve.estimate_error_m.append(by_step[s][2])
         curve.planning_s.append(planning_by_step.get(s, math.nan))
     if not curve.steps:
         raise TrialError(f"{path}: no plan was recorded")
@@ -156,10 +162,24 @@ def analyze_bag(path: str) -> TrialCurve:
 def write_csv(curves: list[TrialCurve], path: str) -> None:
     with open(path, "w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow(["bag", "step", "L_true_m", "L_estimated_m", "planning_time_s", "outcome"])
+        writer.writerow(
+            [
+                "bag",
+                "step",
+                "L_true_m",
+                "L_estimated_m",
+                "estimate_error_m",
+                "planning_time_s",
+                "outcome",
+            ]
+        )
         for c in curves:
-            for s, lt, le, p in zip(c.steps, c.true_m, c.estimated_m, c.planning_s, strict=False):
-                writer.writerow([c.bag, s, f"{lt:.6f}", f"{le:.6f}", f"{p:.3f}", c.outcome])
+            errors = c.estimate_error_m or [math.nan] * len(c.steps)  # older records lack them
+            rows = zip(c.steps, c.true_m, c.estimated_m, errors, c.planning_s, strict=False)
+            for s, lt, le, ee, p in rows:
+                writer.writerow(
+                    [c.bag, s, f"{lt:.6f}", f"{le:.6f}", f"{ee:.6f}", f"{p:.3f}", c.outcome]
+                )
 
 
 def plot_curves(groups: dict[str, list[TrialCurve]], path: str, horizon: int | None = None) -> None:
@@ -189,6 +209,10 @@ def plot_curves(groups: dict[str, list[TrialCurve]], path: str, horizon: int | N
 
 
 def summary(curves: list[TrialCurve]) -> dict:
+    def median(values):
+        values = [v for v in values if not math.isnan(v)]
+        return float(np.median(values)) if values else math.nan
+
     def mean(values):
         values = [v for v in values if not math.isnan(v)]
         return float(np.mean(values)) if values else math.nan
@@ -200,6 +224,10 @@ def summary(curves: list[TrialCurve]) -> dict:
         "mean_L60_m": mean([c.at(60) for c in curves]),
         "share_L60_below_2cm": mean([float(c.at(60) < 0.02) for c in curves]),
         "mean_planning_time_s": mean([p for c in curves for p in c.planning_s]),
+        # per trial the median over its steps, then the mean over trials
+        "mean_median_estimate_error_m": mean(
+            [median(c.estimate_error_m) for c in curves if c.estimate_error_m]
+        ),
         "outcomes": {o: sum(c.outcome == o for c in curves) for o in {c.outcome for c in curves}},
     }
 
