@@ -8,7 +8,7 @@ set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 add_compile_options(-Wall -Wextra)
 
-set(CATKIN_COMPONENTS roscpp roslib actionlib rope_msgs rope_common sensor_msgs tf2_ros rosgraph_msgs
+set(CATKIN_COMPONENTS roscpp roslib actionlib rope_msgs std_srvs rope_common sensor_msgs tf2_ros rosgraph_msgs
   visualization_msgs geometry_msgs panda_model)
 find_package(catkin REQUIRED COMPONENTS ${CATKIN_COMPONENTS})
 find_package(Bullet REQUIRED)

@@ -11,7 +11,7 @@ set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 add_compile_options(-Wall -Wextra)
 
-set(CATKIN_COMPONENTS roscpp actionlib rope_msgs rope_common trajectory_msgs panda_model tf2_ros sensor_msgs)
+set(CATKIN_COMPONENTS roscpp actionlib rope_msgs std_srvs rope_common trajectory_msgs panda_model tf2_ros sensor_msgs)
 find_package(catkin REQUIRED COMPONENTS ${CATKIN_COMPONENTS})
 find_package(Eigen3 REQUIRED)
 # Built by scripts/setup into .deps/ruckig-<version> and passed in as ruckig_DIR.

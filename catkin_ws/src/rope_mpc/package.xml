@@ -13,6 +13,7 @@
   <depend>roscpp</depend>
   <depend>actionlib</depend>
   <depend>rope_msgs</depend>
+  <depend>std_srvs</depend>
   <depend>rope_common</depend>
   <depend>trajectory_msgs</depend>
   <depend>panda_model</depend>

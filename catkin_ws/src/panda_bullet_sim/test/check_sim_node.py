@@ -10,7 +10,9 @@ import actionlib
 import numpy as np
 import rospy
 import rostest
+from actionlib_msgs.msg import GoalStatus
 from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_srvs.srv import SetBool
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
@@ -155,6 +157,48 @@ class SimNodeTest(unittest.TestCase):
         self.assertEqual(len(answer.state.points), 65)
         self.fresh("/rope/state_true")
 
+    def test_4_pause_holds_the_world_until_lifted_or_lapsed(self) -> None:
+        rospy.wait_for_service("/sim/pause", timeout=30)
+        pause = rospy.ServiceProxy("/sim/pause", SetBool)
+
+        def held_still() -> rospy.Time:
+            """The clock once what was on its way has arrived; asserts it stands for 1 s."""
+            time.sleep(0.3)
+            held = rospy.Time.now()
+            time.sleep(1.0)
+            self.assertEqual(rospy.Time.now(), held, "/clock moved while paused")
+            return held
+
+        answer = pause(True)
+        self.assertTrue(answer.success, answer.message)
+        held = held_still()
+        with self.assertRaises(AssertionError):  # nothing is published while paused
+            self.fresh("/rope/state_true", timeout_s=1.0)
+        self.assertTrue(pause(False).success)
+        self.assertGreater(self.fresh("/rope/state_true").header.stamp, held)
+
+        # A pause lapses after ~pause_timeout_s (3 s in sim_node.test): its caller may have died.
+        self.assertTrue(pause(True).success)
+        held = held_still()
+        self.assertGreater(self.fresh("/rope/state_true", timeout_s=10.0).header.stamp, held)
+
+        # No pause while the arm moves; a trajectory sent while paused lifts the pause.
+        now = list(self.fresh("/joint_states").position)
+        self.arm.send_goal(trajectory((now, 0.0), (ABOVE, 60.0)))
+        deadline = time.monotonic() + 30.0
+        while self.arm.get_state() != GoalStatus.ACTIVE:
+            self.assertLess(time.monotonic(), deadline, "the slow trajectory never became active")
+            time.sleep(0.01)
+        answer = pause(True)
+        self.assertFalse(answer.success)
+        self.assertIn("a trajectory is running", answer.message)
+        self.arm.cancel_goal()
+        self.arm.wait_for_result(rospy.Duration(30.0))
+        self.assertTrue(pause(True).success)
+        here = list(self.fresh("/joint_states", timeout_s=10.0).position)
+        result = self.run_trajectory(trajectory((here, 0.0), (here, 0.5)))
+        self.assertEqual(result.error_code, FollowTrajectoryResult.SUCCESSFUL, result.message)
+
 
 class StretchTest(SimNodeTest):
     """Runs under sim_node_stretch.test, where max_stretch is 0.3 %."""
@@ -162,6 +206,7 @@ class StretchTest(SimNodeTest):
     test_1_reset_and_the_topics = None
     test_2_grasp_move_release_moves_the_rope = None
     test_3_bad_requests_are_answered_and_the_node_keeps_serving = None
+    test_4_pause_holds_the_world_until_lifted_or_lapsed = None
 
     def test_an_over_stretching_pull_stops_the_arm_and_keeps_the_rope(self) -> None:
         self.assertTrue(self.reset(state=numpy_to_rope_state(self.straight_rope())).success)

@@ -16,6 +16,7 @@
 #include <sensor_msgs/Image.h>
 #include <sensor_msgs/JointState.h>
 #include <sensor_msgs/image_encodings.h>
+#include <std_srvs/SetBool.h>
 #include <tf2_ros/static_transform_broadcaster.h>
 #include <tf2_ros/transform_broadcaster.h>
 #include <visualization_msgs/MarkerArray.h>
@@ -110,6 +111,8 @@ class SimNode {
     publish_topdown_ = param<bool>(pnh, "publish_topdown", false);
     stretch_reset_s_ = param<double>(pnh, "stretch_reset_s", 5.0);
     if (!(stretch_reset_s_ > 0.0)) throw std::invalid_argument("~stretch_reset_s must be positive");
+    pause_timeout_s_ = param<double>(pnh, "pause_timeout_s", 60.0);
+    if (!(pause_timeout_s_ > 0.0)) throw std::invalid_argument("~pause_timeout_s must be positive");
     nh.param("/use_sim_time", use_sim_time_, false);
     if (!(rate_hz_ > 0.0)) throw std::invalid_argument("~publish_rate_hz must be positive");
     if (!(real_time_factor_ >= 0.0)) throw std::invalid_argument("~real_time_factor must be >= 0");
@@ -147,6 +150,7 @@ class SimNode {
     reset_srv_ = nh.advertiseService("sim/reset", &SimNode::onReset, this);
     grasp_srv_ = nh.advertiseService("panda/gripper/grasp", &SimNode::onGrasp, this);
     release_srv_ = nh.advertiseService("panda/gripper/release", &SimNode::onRelease, this);
+    pause_srv_ = nh.advertiseService("sim/pause", &SimNode::onPause, this);
     action_server_.registerGoalCallback([this] { onGoal(); });
     action_server_.registerPreemptCallback([this] { onPreempt(); });
     action_server_.start();
@@ -168,7 +172,19 @@ class SimNode {
     double next_publish = 0.0, next_clock = 0.0;
     auto wall_start = std::chrono::steady_clock::now();
     double simulated = 0.0;
+    std::optional<std::chrono::steady_clock::time_point> paused_at;
     while (ros::ok()) {
+      // Paused (sim/pause): no physics, no clock, nothing published; the pacing resumes from
+      // where it stopped instead of catching up the paused wall time.
+      if (paused()) {
+        if (!paused_at) paused_at = std::chrono::steady_clock::now();
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        continue;
+      }
+      if (paused_at) {
+        wall_start += std::chrono::steady_clock::now() - *paused_at;
+        paused_at.reset();
+      }
       // A finished trajectory's result goes to the action server after mutex_ is released: the
       // server's own lock is held around onGoal/onPreempt, which take mutex_ (no lock inversion).
       std::optional<rope_msgs::FollowTrajectoryResult> finished;
@@ -298,6 +314,39 @@ class SimNode {
     return true;
   }
 
+  /// True while a pause is in force; a pause that outlived ~pause_timeout_s lapses (its caller
+  /// may have died) with a warning.
+  bool paused() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!paused_until_) return false;
+    if (std::chrono::steady_clock::now() < *paused_until_) return true;
+    paused_until_.reset();
+    ROS_WARN_STREAM("sim/pause lapsed after " << pause_timeout_s_ << " s (~pause_timeout_s); running again");
+    return false;
+  }
+
+  bool onPause(std_srvs::SetBool::Request& request, std_srvs::SetBool::Response& response) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!request.data) {
+      paused_until_.reset();
+      response.success = true;
+      response.message = "running";
+      return true;
+    }
+    if (trajectory_active_) {
+      response.success = false;
+      response.message = "not paused: a trajectory is running";
+      ROS_WARN_STREAM("sim/pause refused: " << response.message);
+      return true;
+    }
+    paused_until_ = std::chrono::steady_clock::now() +
+                    std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                        std::chrono::duration<double>(pause_timeout_s_));
+    response.success = true;
+    response.message = "paused for at most " + std::to_string(pause_timeout_s_) + " s (~pause_timeout_s)";
+    return true;
+  }
+
   bool onGrasp(rope_msgs::Grasp::Request&, rope_msgs::Grasp::Response& response) {
     std::lock_guard<std::mutex> lock(mutex_);
     const int node = world_->grasp(capture_radius_m_);
@@ -358,6 +407,10 @@ class SimNode {
     trajectory_from_ = q_;
     trajectory_start_s_ = world_->simTime();
     trajectory_active_ = true;
+    if (paused_until_) {  // a paused world would hold the arm still: the motion lifts the pause
+      paused_until_.reset();
+      ROS_WARN("a trajectory arrived while paused: sim/pause lifted");
+    }
   }
 
   void onPreempt() {
@@ -399,11 +452,13 @@ class SimNode {
   unsigned seed_ = 0;
   double stretch_reset_s_ = 5.0;  ///< how long a stretched rope is left alone before a reset
   double stretched_since_s_ = -1.0;  ///< world time the rope's stretch began (< 0: not stretched)
+  double pause_timeout_s_ = 60.0;  ///< wall seconds a sim/pause lasts unless renewed or lifted
+  std::optional<std::chrono::steady_clock::time_point> paused_until_;  ///< set while paused
   double rate_hz_ = 10.0, real_time_factor_ = 1.0, clock_rate_hz_ = 100.0, capture_radius_m_ = 0.02;
   bool publish_topdown_ = false, use_sim_time_ = false;
   std::mt19937_64 noise_rng_{7};
   ros::Publisher image_pub_, info_pub_, topdown_pub_, joints_pub_, state_pub_, markers_pub_, clock_pub_;
-  ros::ServiceServer reset_srv_, grasp_srv_, release_srv_;
+  ros::ServiceServer reset_srv_, grasp_srv_, release_srv_, pause_srv_;
   tf2_ros::TransformBroadcaster tf_;
   tf2_ros::StaticTransformBroadcaster static_tf_;
 };

@@ -12,6 +12,7 @@
 #include <actionlib/client/simple_action_client.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
+#include <std_srvs/SetBool.h>
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_listener.h>
 
@@ -41,6 +42,36 @@ template <typename T>
 T param(ros::NodeHandle& pnh, const std::string& name, const T& fallback) {
   return rope_common::loggedParam(pnh, name, fallback);
 }
+
+/// ~pause_sim_while_planning: pauses the simulator (sim/pause) for its lifetime or until lift().
+/// A simulator without the service, or one that refuses, is logged and the planner goes on.
+class SimPause {
+ public:
+  explicit SimPause(ros::ServiceClient& client) : client_(client) {
+    if (client_) paused_ = call(true);
+  }
+  ~SimPause() { lift(); }
+  SimPause(const SimPause&) = delete;
+  SimPause& operator=(const SimPause&) = delete;
+  void lift() const {
+    if (paused_) paused_ = !call(false);
+  }
+
+ private:
+  bool call(bool pause) const {
+    std_srvs::SetBool srv;
+    srv.request.data = pause;
+    if (!client_.call(srv)) {
+      ROS_WARN_THROTTLE(60.0, "~pause_sim_while_planning: %s is not there; planning unpaused",
+                        client_.getService().c_str());
+      return false;
+    }
+    if (!srv.response.success) ROS_WARN_STREAM("sim/pause: " << srv.response.message);
+    return srv.response.success;
+  }
+  ros::ServiceClient& client_;
+  mutable bool paused_ = false;
+};
 
 class MppiNode {
  public:
@@ -75,6 +106,10 @@ class MppiNode {
     if (max_failed_actions_ < 1)
       throw std::invalid_argument("~max_failed_actions is " + std::to_string(max_failed_actions_) + ", expected >= 1");
     execute_ = param(pnh, "execute", true);
+    // In the simulator only: the world waits while the planner thinks (the rope lies still then
+    // anyway), so the simulator and the estimators leave the CPU to the rollouts.
+    if (param(pnh, "pause_sim_while_planning", false))
+      pause_client_ = nh.serviceClient<std_srvs::SetBool>("sim/pause");
     ExecutorParams exec;
     exec.approach_height_m = param(pnh, "approach_height_m", exec.approach_height_m);
     exec.grasp_height_m = param(pnh, "grasp_height_m", exec.grasp_height_m);
@@ -253,6 +288,7 @@ class MppiNode {
     const ros::WallTime started = ros::WallTime::now();
     Plan plan;
     ServiceRolloutModel::States predicted;
+    const SimPause pause(pause_client_);
     try {
       std::string policy;
       {
@@ -269,6 +305,7 @@ class MppiNode {
       return;
     }
     planning_time_s_ = (ros::WallTime::now() - started).toSec();
+    pause.lift();
     publishPlan(plan, predicted, stamp);
     if (!execute_) {
       // Plan-only mode (a dry run on the robot): wait for the next observation.
@@ -442,6 +479,7 @@ class MppiNode {
   ros::Time state_stamp_, observe_after_;
   std::optional<panda_model::JointVector> joints_;
   std::atomic<int> steps_{0};
+  ros::ServiceClient pause_client_;  ///< sim/pause, with ~pause_sim_while_planning only
   std::atomic<int> failed_actions_{0};  ///< failed actions since the last one executed
   int max_failed_actions_ = 20;
   std::atomic<bool> done_{false};
