@@ -39,7 +39,8 @@ def trajectory(*waypoints: tuple[list[float], float]) -> FollowTrajectoryGoal:
     goal.trajectory = JointTrajectory(joint_names=JOINTS)
     for positions, t in waypoints:
         goal.trajectory.points.append(
-            JointTrajectoryPoint(positions=positions, time_from_start=rospy.Duration(t)))
+            JointTrajectoryPoint(positions=positions, time_from_start=rospy.Duration(t))
+        )
     return goal
 
 
@@ -57,21 +58,31 @@ class SimNodeTest(unittest.TestCase):
         deadline = time.monotonic() + 60.0
         while not cls.arm.wait_for_server(rospy.Duration(0.5)):
             assert time.monotonic() < deadline, "no /panda/follow_trajectory within 60 s"
-        cls.topics = LatestMessages({
-            topic: (topic, kind)
-            for topic, kind in (("/rope/state_true", RopeState), ("/camera/image_raw", Image),
-                                ("/camera/camera_info", CameraInfo), ("/joint_states", JointState))
-        })
+        cls.topics = LatestMessages(
+            {
+                topic: (topic, kind)
+                for topic, kind in (
+                    ("/rope/state_true", RopeState),
+                    ("/camera/image_raw", Image),
+                    ("/camera/camera_info", CameraInfo),
+                    ("/joint_states", JointState),
+                )
+            }
+        )
 
     def fresh(self, topic: str, timeout_s: float = 30.0):
         """The first message on `topic` after now."""
         return self.topics.fresh(topic, timeout_s)
 
-    def run_trajectory(self, goal: FollowTrajectoryGoal) -> FollowTrajectoryResult:
+    def run_trajectory(
+        self, goal: FollowTrajectoryGoal, timeout_s: float = 60.0
+    ) -> FollowTrajectoryResult:
         self.arm.send_goal(goal)
-        deadline = time.monotonic() + 60.0
-        while not self.arm.wait_for_result(rospy.Duration(0.5)):
-            self.assertLess(time.monotonic(), deadline, "no trajectory result within 60 s")
+        deadline = time.monotonic() + timeout_s
+        while not self.arm.wait_for_result(rospy.Duration(0.05)):
+            self.assertLess(
+                time.monotonic(), deadline, f"no trajectory result within {timeout_s} s"
+            )
         return self.arm.get_result()
 
     def straight_rope(self) -> np.ndarray:
@@ -194,10 +205,13 @@ class SimNodeTest(unittest.TestCase):
         self.assertIn("a trajectory is running", answer.message)
         self.arm.cancel_goal()
         self.arm.wait_for_result(rospy.Duration(30.0))
-        self.assertTrue(pause(True).success)
         here = list(self.fresh("/joint_states", timeout_s=10.0).position)
-        result = self.run_trajectory(trajectory((here, 0.0), (here, 0.5)))
+        self.assertTrue(pause(True).success)
+        held = held_still()
+        # Done well before the pause would lapse (3 s): the trajectory lifted it.
+        result = self.run_trajectory(trajectory((here, 0.0), (here, 0.5)), timeout_s=1.5)
         self.assertEqual(result.error_code, FollowTrajectoryResult.SUCCESSFUL, result.message)
+        self.assertGreater(rospy.Time.now(), held)
 
 
 class StretchTest(SimNodeTest):
