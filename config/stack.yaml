@@ -41,3 +41,7 @@ mppi_node:
   goal_tolerance_m: 0.02  # done when the average deviation from the goal is below this
   max_steps: 100
   settle_time_s: 1.0      # sim seconds to wait after an action before the next observation
+  # The simulator waits while the planner thinks (sim/pause; the rope lies still then anyway), so
+  # the rollouts get the cores instead of the simulator and the estimators working on frames no
+  # plan uses. Without a sim/pause service (a real robot) it warns once and plans unpaused.
+  pause_sim_while_planning: true
