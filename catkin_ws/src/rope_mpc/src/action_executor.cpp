@@ -180,21 +180,104 @@ ExecutionPlan ActionExecutor::plan(const Eigen::Vector2d& grasp_point_m,
   if (!q_start.allFinite()) {
     throw ExecutionError("joint state is not finite", ExecutionError::Cause::kInput);
   }
+  try {
+    return planWithYaws(grasp_point_m, displacement_m, yaw_rad, q_start);
+  } catch (const ExecutionError& error) {
+    const bool turn_problem = error.cause == ExecutionError::Cause::kInverseKinematics ||
+                              error.cause == ExecutionError::Cause::kTrajectoryCheck;
+    const panda_model::JointVector ready = panda_model::PandaLimits::ready();
+    const bool high = kinematics_.tcpPoseInTable(q_start).translation().z() >= params_.approach_height_m - 1e-3;
+    if (!turn_problem || !high || (q_start - ready).cwiseAbs().maxCoeff() < 1e-3) throw;
+    ExecutionStep first;
+    ExecutionPlan plan;
+    try {
+      first = unwind(q_start);
+      plan = planWithYaws(grasp_point_m, displacement_m, yaw_rad, ready);
+    } catch (const ExecutionError& after) {
+      throw ExecutionError(std::string(error.what()) + "; after unwinding to the ready pose: " + after.what(),
+                           after.cause, after.code);
+    }
+    plan.duration_s += first.trajectory.duration();
+    plan.steps.insert(plan.steps.begin(), std::move(first));
+    return plan;
+  }
+}
+
+ExecutionStep ActionExecutor::unwind(const JointVector& q) const {
+  const JointVector target = panda_model::PandaLimits::ready();
+  const JointVector delta = target - q;
+  const JointVector vmax = panda_model::PandaLimits::velocityMax();
+  constexpr double kVelocityFraction = 0.3, kMinDurationS = 1.0;
+  // A quintic s(tau) peaks at 15/8 of the mean speed.
+  double duration = kMinDurationS;
+  for (int j = 0; j < panda_model::kPandaJoints; ++j)
+    duration = std::max(duration, 15.0 / 8.0 * std::abs(delta[j]) / (kVelocityFraction * vmax[j]));
+  const double period = 1.0 / params_.control_rate_hz;
+  const int samples = static_cast<int>(std::ceil(duration / period));
+  std::vector<panda_model::TrajectoryPoint> points(samples + 1);
+  ExecutionStep step;
+  step.kind = ExecutionStep::Kind::kMove;
+  step.name = "unwind";
+  for (int i = 0; i <= samples; ++i) {
+    const double tau = static_cast<double>(i) / samples;
+    const double s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+    const double ds = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / duration;
+    points[i].positions = q + s * delta;
+    const JointVector v = ds * delta;
+    points[i].velocities.assign(v.data(), v.data() + panda_model::kPandaJoints);
+    points[i].time_from_start_s = tau * duration;
+    const Eigen::Isometry3d tcp = kinematics_.tcpPoseInTable(points[i].positions);
+    if (tcp.translation().z() < params_.approach_height_m - 1e-3) {
+      std::ostringstream text;
+      text << "unwind: the TCP would come down to " << tcp.translation().z() << " m on the way to the ready pose";
+      throw ExecutionError(text.str(), ExecutionError::Cause::kInverseKinematics);
+    }
+    CartesianSample sample;
+    sample.time_s = points[i].time_from_start_s;
+    sample.position_m = tcp.translation();
+    sample.yaw_rad = tcpYaw(points[i].positions);
+    step.cartesian.push_back(sample);
+  }
+  // The TCP's speed and yaw rate along the joint-space path, by central differences.
+  for (std::size_t i = 1; i + 1 < step.cartesian.size(); ++i) {
+    const CartesianSample &before = step.cartesian[i - 1], &after = step.cartesian[i + 1];
+    const double dt = after.time_s - before.time_s;
+    step.cartesian[i].velocity_mps = (after.position_m - before.position_m) / dt;
+    step.cartesian[i].yaw_rate_radps = std::remainder(after.yaw_rad - before.yaw_rad, 2.0 * M_PI) / dt;
+  }
+  step.trajectory = panda_model::JointTrajectory(std::move(points));
+  const panda_model::TrajectoryCheck check = step.trajectory.check(q);
+  if (!check.ok()) {
+    throw ExecutionError("unwind: the joint trajectory fails its check: " + check.message,
+                         ExecutionError::Cause::kTrajectoryCheck, static_cast<int>(check.error));
+  }
+  return step;
+}
+
+ExecutionPlan ActionExecutor::planWithYaws(const Eigen::Vector2d& grasp_point_m,
+                                           const Eigen::Vector2d& displacement_m, double yaw_rad,
+                                           const JointVector& q_start) const {
   // A parallel gripper grasps the same with yaw + pi: the turn nearest the current yaw first,
-  // then the two others (joint 7 may reach its limit on the way to the first).
+  // then the two others (joint 7 may reach its limit on the way to the first: the inverse
+  // kinematics fails, or, held at the limit, it leaves the path faster than the joints may move).
   const double nearest = nearestGripperYaw(yaw_rad, tcpYaw(q_start));
   std::string reasons;
+  int last_code = 0;
   for (const double yaw : {nearest, nearest + M_PI, nearest - M_PI}) {
     try {
       return planWithYaw(grasp_point_m, displacement_m, yaw, q_start);
     } catch (const ExecutionError& error) {
-      if (error.cause != ExecutionError::Cause::kInverseKinematics) throw;
+      const bool other_yaw_may_do = error.cause == ExecutionError::Cause::kInverseKinematics ||
+                                    error.cause == ExecutionError::Cause::kTrajectoryCheck;
+      if (!other_yaw_may_do) throw;
+      if (error.cause == ExecutionError::Cause::kTrajectoryCheck) last_code = error.code;
       if (!reasons.empty()) reasons += "; ";
       std::ostringstream text;
       text << "with yaw " << yaw << " rad: " << error.what();
       reasons += text.str();
     }
   }
+  if (last_code != 0) throw ExecutionError(reasons, ExecutionError::Cause::kTrajectoryCheck, last_code);
   throw ExecutionError(reasons, ExecutionError::Cause::kInverseKinematics);
 }
 
@@ -242,9 +325,16 @@ ExecutionPlan ActionExecutor::planWithYaw(const Eigen::Vector2d& grasp_point_m,
   add_gripper(ExecutionStep::Kind::kRelease, "release");
   add_move("retreat", {at(target, grasp_z), at(target, up_z)}, slow);
   if (params_.return_to_rest) {
+    // Back to the ready pose's position and yaw: each action then starts from the same turn of
+    // the hand, and the next one turns it by at most a quarter turn (the nearest of yaw + k pi),
+    // so joint 7 never creeps to its limit over many actions.
+    // (The same yaw turned by whole turns, whichever is nearest: the hand turns back, at most
+    // half a turn, not on around.)
     const panda_model::JointVector ready = panda_model::PandaLimits::ready();
-    const Waypoint rest{kinematics_.tcpPoseInTable(ready).translation(), tcpYaw(ready)};
-    add_move("clear", {at(target, up_z), Waypoint{rest.position_m, yaw}}, params_.limits);
+    const double ready_yaw = tcpYaw(ready);
+    const double rest_yaw = ready_yaw + 2.0 * M_PI * std::round((yaw - ready_yaw) / (2.0 * M_PI));
+    const Waypoint rest{kinematics_.tcpPoseInTable(ready).translation(), rest_yaw};
+    add_move("clear", {at(target, up_z), rest}, params_.limits);
   }
   result.final_q = q;
   return result;

@@ -55,9 +55,12 @@ TEST(ActionExecutor, StepsReachTheActionsWaypoints) {
     if (step.name == "carry")
       for (const auto& s : step.cartesian) highest = std::max(highest, s.position_m.z());
   EXPECT_NEAR(highest, p.grasp_height_m + p.lift_height_m, 1e-9);
-  // The gripper is turned to the requested yaw (or yaw + pi: a parallel gripper is symmetric).
-  const double yaw = executor.tcpYaw(plan.final_q);
-  EXPECT_NEAR(std::remainder(yaw - 0.3, M_PI), 0.0, 1e-3);
+  // The gripper is turned to the requested yaw (or yaw + pi: a parallel gripper is symmetric)
+  // for the carry, and back to the ready pose's yaw at the end.
+  for (const auto& step : plan.steps)
+    if (step.name == "carry")
+      EXPECT_NEAR(std::remainder(executor.tcpYaw(step.trajectory.points().back().positions) - 0.3, M_PI), 0.0, 1e-3);
+  EXPECT_NEAR(std::remainder(executor.tcpYaw(plan.final_q) - executor.tcpYaw(PandaLimits::ready()), 2 * M_PI), 0.0, 1e-3);
 }
 
 TEST(ActionExecutor, AnApproachFromRopeHeightGoesStraightUpFirst) {
@@ -118,8 +121,48 @@ TEST(ActionExecutor, RandomActionsGiveCheckedTrajectoriesWithinTheLimits) {
       from = points.back().positions;
     }
     q = plan.final_q;  // the next action starts where this one ended
+    // Each action ends with the hand turned back: joint 7 does not creep toward a limit.
+    EXPECT_LT(std::abs(q[6] - PandaLimits::ready()[6]), M_PI / 2 + 0.3) << "action " << trial;
   }
   EXPECT_GE(planned, 35) << "most actions in the near half of the workspace are reachable";
+}
+
+TEST(ActionExecutor, AHandTurnedToJointSevensLimitStillPlansAndTurnsBack) {
+  // Joint angles a trial once ended an action with (before the hand was turned back after each
+  // action): joint 7 at -2.82 rad, 0.08 rad from its limit. From there no turn of the gripper is
+  // reachable along a Cartesian path (joint 7 pinned at its limit, or the inverse kinematics
+  // jumping branch); the executor unwinds to the ready pose first, for every yaw asked.
+  const ActionExecutor executor(cellKinematics(), ExecutorParams{});
+  JointVector stuck;
+  stuck << -0.29739, -0.80517, 0.19031, -2.35326, 0.13681, 1.55733, -2.81934;
+  const double ready_j7 = PandaLimits::ready()[6];
+  int planned = 0, total = 0, unwound = 0;
+  for (double yaw = -M_PI; yaw < M_PI; yaw += 0.8) {
+    for (const Eigen::Vector2d grasp : {Eigen::Vector2d(0.1, 0.15), Eigen::Vector2d(-0.1, -0.2)}) {
+      ++total;
+      try {
+        const ExecutionPlan plan = executor.plan(grasp, {0.02, 0.0}, yaw, stuck);
+        ++planned;
+        // Every move checked from where the one before it ended.
+        JointVector from = stuck;
+        for (const auto& step : plan.steps) {
+          if (step.kind != ExecutionStep::Kind::kMove) continue;
+          ASSERT_TRUE(step.trajectory.check(from).ok()) << step.name << ": " << step.trajectory.check(from).message;
+          from = step.trajectory.points().back().positions;
+        }
+        if (plan.steps.front().name == "unwind") ++unwound;
+        // The clear move turned the hand back toward the ready pose's turn.
+        EXPECT_LT(std::abs(plan.final_q[6] - ready_j7), M_PI / 2 + 0.3) << "yaw " << yaw;
+      } catch (const ExecutionError& error) {
+        ADD_FAILURE() << "yaw " << yaw << ": " << error.what();
+      }
+    }
+  }
+  EXPECT_EQ(planned, total);
+  EXPECT_GT(unwound, 0) << "no action needed the unwinding: the case no longer tests it";
+  // From the ready pose itself there is nothing to unwind.
+  const ExecutionPlan plan = executor.plan({0.1, 0.15}, {0.02, 0.0}, 0.3, PandaLimits::ready());
+  EXPECT_EQ(plan.steps.front().name, "approach");
 }
 
 TEST(ActionExecutor, TooFastLimitsAreSlowedToTheJointVelocityLimits) {

@@ -73,7 +73,10 @@ class ActionExecutor {
   /// Every step of one action from joint angles `q_start`: approach (above the grasp point, the
   /// gripper turned to `yaw_rad`), descend, grasp, carry (lift by lift_height_m, across by
   /// `displacement_m`, down), release, retreat (up to approach height) and, with return_to_rest,
-  /// clear (to the ready pose's TCP position, out of the camera's way).
+  /// clear (to the ready pose's TCP position and yaw, out of the camera's way). When no turn of
+  /// the gripper can be reached from `q_start` (joint 7 wound to its limit, say) and the TCP is at
+  /// approach height or above, the plan starts with "unwind": a joint-space move to Franka's ready
+  /// pose, at 30 % of the joint velocity limits.
   /// @param grasp_point_m  the rope point to grasp, metres, frame `table`
   /// @param displacement_m where to move it, metres, frame `table`
   /// @param yaw_rad        gripper yaw about the table's z axis (fingers close across the rope
@@ -97,6 +100,12 @@ class ActionExecutor {
   ExecutionPlan planWithYaw(const Eigen::Vector2d& grasp_point_m,
                             const Eigen::Vector2d& displacement_m, double yaw_rad,
                             const panda_model::JointVector& q_start) const;
+  ExecutionPlan planWithYaws(const Eigen::Vector2d& grasp_point_m,
+                             const Eigen::Vector2d& displacement_m, double yaw_rad,
+                             const panda_model::JointVector& q_start) const;
+  /// A checked joint-space move from `q` to Franka's ready pose (quintic in time, at rest at
+  /// both ends); throws ExecutionError when the TCP would come below approach height.
+  ExecutionStep unwind(const panda_model::JointVector& q) const;
   /// A checked joint trajectory from `q` (at rest at waypoints.front()) through `waypoints`.
   ExecutionStep move(const std::string& name, const std::vector<Waypoint>& waypoints,
                      const CartesianLimits& limits, const panda_model::JointVector& q) const;
