@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """rostest node for failed_actions.test: the planner's estimate is the true rope moved 6 cm
 sideways, so each grasp misses; mppi_node must stop after ~max_failed_actions (3) failures in a
-row, having executed nothing, and run again on the next goal once the estimate is right."""
+row, having executed nothing and with the arm back up after each miss, and run again on the
+next goal once the estimate is right."""
 
 import math
 import threading
@@ -12,6 +13,7 @@ import numpy as np
 import rosnode
 import rospy
 import rostest
+import tf2_ros
 
 from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
 from rope_msgs.msg import PlannerStatus, RopeState
@@ -38,6 +40,8 @@ class FailedActionsTest(unittest.TestCase):
         )
         self.true_sub = rospy.Subscriber("/rope/state_true", RopeState, self.on_true, queue_size=1)
         self.wait_for(lambda: self.goal_pub.get_num_connections() > 0, "mppi_node", 120)
+        self.tf = tf2_ros.Buffer()
+        self.tf_listener = tf2_ros.TransformListener(self.tf)
 
     def on_status(self, msg: PlannerStatus) -> None:
         with self.lock:
@@ -84,6 +88,10 @@ class FailedActionsTest(unittest.TestCase):
             self.assertTrue(
                 "grasp" in failure.message or "refused" in failure.message, failure.message
             )
+        # After each missed grasp the arm went back up out of the camera's view (the ready
+        # pose's TCP is 0.5 m or so above the table), not left down over the rope.
+        tcp = self.tf.lookup_transform("table", "panda_tcp", rospy.Time(0), rospy.Duration(10.0))
+        self.assertGreater(tcp.transform.translation.z, 0.3, tcp.transform.translation)
 
         # A new goal starts a new count; with the estimate on the rope the actions are executed.
         with self.lock:

@@ -203,6 +203,37 @@ ExecutionPlan ActionExecutor::plan(const Eigen::Vector2d& grasp_point_m,
   }
 }
 
+ExecutionPlan ActionExecutor::clearOut(const JointVector& q) const {
+  if (!q.allFinite()) throw ExecutionError("joint state is not finite", ExecutionError::Cause::kInput);
+  const JointVector ready = panda_model::PandaLimits::ready();
+  const Eigen::Vector3d tcp = kinematics_.tcpPoseInTable(q).translation();
+  const double yaw = tcpYaw(q), ready_yaw = tcpYaw(ready);
+  const double up_z = params_.approach_height_m;
+  ExecutionPlan result;
+  JointVector at = q;
+  const auto add = [&](ExecutionStep step) {
+    if (step.trajectory.duration() <= 0.0) return;
+    at = step.trajectory.points().back().positions;
+    result.duration_s += step.trajectory.duration();
+    result.steps.push_back(std::move(step));
+  };
+  if (tcp.z() < up_z - 1e-3) {
+    add(move("retreat", {{tcp, yaw}, {Eigen::Vector3d(tcp.x(), tcp.y(), up_z), yaw}},
+             params_.limits.scaled(params_.descend_speed_fraction), q));
+  }
+  const Waypoint from{kinematics_.tcpPoseInTable(at).translation(), yaw};
+  const Waypoint rest{kinematics_.tcpPoseInTable(ready).translation(),
+                      ready_yaw + 2.0 * M_PI * std::round((yaw - ready_yaw) / (2.0 * M_PI))};
+  try {
+    add(move("clear", {from, rest}, params_.limits, at));
+  } catch (const ExecutionError& error) {
+    if (error.cause == ExecutionError::Cause::kMotion) throw;
+    add(unwind(at));  // throws in turn when the arm is too low for a joint-space move
+  }
+  result.final_q = at;
+  return result;
+}
+
 ExecutionStep ActionExecutor::unwind(const JointVector& q) const {
   const JointVector target = panda_model::PandaLimits::ready();
   const JointVector delta = target - q;

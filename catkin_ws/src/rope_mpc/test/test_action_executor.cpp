@@ -165,6 +165,35 @@ TEST(ActionExecutor, AHandTurnedToJointSevensLimitStillPlansAndTurnsBack) {
   EXPECT_EQ(plan.steps.front().name, "approach");
 }
 
+TEST(ActionExecutor, ClearOutTakesTheArmUpAndBackToTheReadyPose) {
+  const ActionExecutor executor(cellKinematics(), ExecutorParams{});
+  const ExecutorParams& p = executor.params();
+  const Eigen::Vector3d rest = tcpAt(executor, PandaLimits::ready());
+  // Down at the rope, as after a grasp that found nothing: up first, then clear.
+  const JointVector low = executor.kinematics().inverseTopDownInTable(
+      Eigen::Vector3d(0.1, -0.1, p.grasp_height_m), 0.7);
+  const ExecutionPlan plan = executor.clearOut(low);
+  ASSERT_EQ(plan.steps.size(), 2u);
+  EXPECT_EQ(plan.steps[0].name, "retreat");
+  EXPECT_EQ(plan.steps[1].name, "clear");
+  for (const auto& s : plan.steps[0].cartesian)
+    EXPECT_LT((s.position_m.head<2>() - Eigen::Vector2d(0.1, -0.1)).norm(), 1e-6) << "sideways at rope height";
+  JointVector from = low;
+  for (const auto& step : plan.steps) {
+    ASSERT_TRUE(step.trajectory.check(from).ok()) << step.name << ": " << step.trajectory.check(from).message;
+    from = step.trajectory.points().back().positions;
+  }
+  EXPECT_LT((tcpAt(executor, plan.final_q) - rest).norm(), 1e-3);
+  EXPECT_NEAR(std::remainder(executor.tcpYaw(plan.final_q) - executor.tcpYaw(PandaLimits::ready()), 2 * M_PI), 0.0, 1e-3);
+  // Wound to joint 7's limit up high: unwound in joint space instead.
+  JointVector stuck;
+  stuck << -0.29739, -0.80517, 0.19031, -2.35326, 0.13681, 1.55733, -2.81934;
+  const ExecutionPlan unwound = executor.clearOut(stuck);
+  ASSERT_FALSE(unwound.steps.empty());
+  EXPECT_LT((tcpAt(executor, unwound.final_q) - rest).norm(), 1e-3);
+  EXPECT_LT(std::abs(unwound.final_q[6] - PandaLimits::ready()[6]), M_PI / 2);
+}
+
 TEST(ActionExecutor, TooFastLimitsAreSlowedToTheJointVelocityLimits) {
   ExecutorParams params;
   params.limits.max_velocity_mps = 20.0;  // far beyond what the joints allow

@@ -85,6 +85,12 @@ class ActionExecutor {
   ExecutionPlan plan(const Eigen::Vector2d& grasp_point_m, const Eigen::Vector2d& displacement_m,
                      double yaw_rad, const panda_model::JointVector& q_start) const;
 
+  /// The arm out of the camera's way after an action that failed part-way (a grasp that found
+  /// no rope, an aborted carry): straight up to approach height if below it ("retreat"), then
+  /// "clear" to the ready pose's TCP position and yaw; when that cannot be planned and the TCP
+  /// is high enough, "unwind" (joint space) instead. Throws ExecutionError when none can.
+  ExecutionPlan clearOut(const panda_model::JointVector& q) const;
+
   /// Whether the TCP can point down at `point_m` (`table`) at grasp and at approach height.
   /// Answered for the centre of the 1 cm cell the point lies in and cached (the planner asks for
   /// hundreds of points per step); not thread-safe.

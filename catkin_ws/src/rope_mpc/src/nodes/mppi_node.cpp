@@ -359,10 +359,38 @@ class MppiNode {
       if (!problem.empty()) {
         if (s.kind == ExecutionStep::Kind::kGrasp) failed_points_.emplace_back(state.row(node).transpose(), failed_memory_);
         if (s.kind == ExecutionStep::Kind::kGrasp || s.name == "carry") release();  // let go of what is held
+        clearArm();
         return fail(s.name + ": " + problem), false;
       }
     }
     return true;
+  }
+
+  /// After an action that failed part-way: the arm up and out of the camera's view, and the next
+  /// plan from an image taken once the rope has settled (an image with the arm down over the
+  /// rope misleads the estimate, and through tracking every estimate after it).
+  void clearArm() {
+    ros::Duration(0.6).sleep();  // (ROS time) a joint state from after the stop (2 Hz in the stack)
+    std::optional<panda_model::JointVector> q;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      q = joints_;
+    }
+    if (q) {
+      try {
+        for (const ExecutionStep& s : executor_->clearOut(*q).steps) {
+          const std::string problem = runTrajectory(s);
+          if (!problem.empty()) {
+            ROS_ERROR("clearing the arm after a failed action: %s: %s", s.name.c_str(), problem.c_str());
+            break;
+          }
+        }
+      } catch (const ExecutionError& error) {
+        ROS_ERROR("clearing the arm after a failed action: %s", error.what());
+      }
+    }
+    std::lock_guard<std::mutex> lock(mutex_);
+    observe_after_ = ros::Time::now() + ros::Duration(settle_time_s_);
   }
 
   std::string runTrajectory(const ExecutionStep& s) {
