@@ -203,11 +203,19 @@ ExecutionPlan ActionExecutor::plan(const Eigen::Vector2d& grasp_point_m,
   }
 }
 
+Waypoint ActionExecutor::restFrom(double yaw) const {
+  // The ready pose's yaw turned by the whole turns that bring it nearest `yaw`: the hand turns
+  // back by at most half a turn, not on around.
+  const JointVector ready = panda_model::PandaLimits::ready();
+  const double ready_yaw = tcpYaw(ready);
+  return {kinematics_.tcpPoseInTable(ready).translation(),
+          ready_yaw + 2.0 * M_PI * std::round((yaw - ready_yaw) / (2.0 * M_PI))};
+}
+
 ExecutionPlan ActionExecutor::clearOut(const JointVector& q) const {
   if (!q.allFinite()) throw ExecutionError("joint state is not finite", ExecutionError::Cause::kInput);
-  const JointVector ready = panda_model::PandaLimits::ready();
   const Eigen::Vector3d tcp = kinematics_.tcpPoseInTable(q).translation();
-  const double yaw = tcpYaw(q), ready_yaw = tcpYaw(ready);
+  const double yaw = tcpYaw(q);
   const double up_z = params_.approach_height_m;
   ExecutionPlan result;
   JointVector at = q;
@@ -222,10 +230,8 @@ ExecutionPlan ActionExecutor::clearOut(const JointVector& q) const {
              params_.limits.scaled(params_.descend_speed_fraction), q));
   }
   const Waypoint from{kinematics_.tcpPoseInTable(at).translation(), yaw};
-  const Waypoint rest{kinematics_.tcpPoseInTable(ready).translation(),
-                      ready_yaw + 2.0 * M_PI * std::round((yaw - ready_yaw) / (2.0 * M_PI))};
   try {
-    add(move("clear", {from, rest}, params_.limits, at));
+    add(move("clear", {from, restFrom(yaw)}, params_.limits, at));
   } catch (const ExecutionError& error) {
     if (error.cause == ExecutionError::Cause::kMotion) throw;
     add(unwind(at));  // throws in turn when the arm is too low for a joint-space move
@@ -359,13 +365,7 @@ ExecutionPlan ActionExecutor::planWithYaw(const Eigen::Vector2d& grasp_point_m,
     // Back to the ready pose's position and yaw: each action then starts from the same turn of
     // the hand, and the next one turns it by at most a quarter turn (the nearest of yaw + k pi),
     // so joint 7 never creeps to its limit over many actions.
-    // (The same yaw turned by whole turns, whichever is nearest: the hand turns back, at most
-    // half a turn, not on around.)
-    const panda_model::JointVector ready = panda_model::PandaLimits::ready();
-    const double ready_yaw = tcpYaw(ready);
-    const double rest_yaw = ready_yaw + 2.0 * M_PI * std::round((yaw - ready_yaw) / (2.0 * M_PI));
-    const Waypoint rest{kinematics_.tcpPoseInTable(ready).translation(), rest_yaw};
-    add_move("clear", {at(target, up_z), rest}, params_.limits);
+    add_move("clear", {at(target, up_z), restFrom(yaw)}, params_.limits);
   }
   result.final_q = q;
   return result;

@@ -112,6 +112,8 @@ class ActionExecutor {
   /// A checked joint-space move from `q` to Franka's ready pose (quintic in time, at rest at
   /// both ends); throws ExecutionError when the TCP would come below approach height.
   ExecutionStep unwind(const panda_model::JointVector& q) const;
+  /// Where the clear move ends: the ready pose's TCP position and its yaw, nearest `yaw`.
+  Waypoint restFrom(double yaw) const;
   /// A checked joint trajectory from `q` (at rest at waypoints.front()) through `waypoints`.
   ExecutionStep move(const std::string& name, const std::vector<Waypoint>& waypoints,
                      const CartesianLimits& limits, const panda_model::JointVector& q) const;
