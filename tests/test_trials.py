@@ -213,7 +213,9 @@ def test_experiment_report_keeps_a_record_per_trial_that_outlives_the_bags(tmp_p
     assert experiment.report(tmp_path) == first
     err = capsys.readouterr().err
     assert "skipped mppi_pair001:" in err and "mppi_pair001.bag: marked done, but neither" in err
-    assert "| MPPI (ours) | 1 |" in (tmp_path / "results.md").read_text()
+    table = (tmp_path / "results.md").read_text()
+    assert "| MPPI (ours) | 1 |" in table
+    assert "| mppi_pair000 | 4.00 | 1.00 | 1.00 | 1.00 | 1 | STOPPED | 2.50 |" in table
     assert experiment.finished_pairs(tmp_path, "mppi") == [0, 1]
     for marker in (tmp_path / "bags").glob("*.done"):
         marker.unlink()

@@ -34,7 +34,8 @@ also kept in DIR/trials/METHOD_pairNNN.json (with the commit it ran at, from its
 kilobytes, so a folder without its bags (they hold the images and are large) still reports and
 resumes: copy pairs/ and trials/ to carry an experiment to another machine (a trial with a
 record counts as done). ``report`` writes
-DIR/results.json, DIR/results.md, DIR/l_of_t.csv and DIR/l_of_t.png from those records."""
+DIR/results.json, DIR/results.md (a table per method and one per trial), DIR/l_of_t.csv and
+DIR/l_of_t.png from those records."""
 
 import argparse
 import dataclasses
@@ -304,6 +305,18 @@ def report(out: pathlib.Path) -> dict:
             f"{r['mean_L_final_m'] * 100:.2f} | {r['mean_median_estimate_error_m'] * 100:.2f} | "
             f"{r['mean_planning_time_s']:.2f} |"
         )
+    lines += [
+        "",
+        "| trial | L(0) | L(20) | L(60) | L(100) [cm] | actions | outcome | estimate error [cm] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for curves in groups.values():
+        for c in curves:
+            name = pathlib.Path(c.bag).stem
+            errors = [e for e in c.estimate_error_m if not math.isnan(e)]
+            error = f"{np.median(errors) * 100:.2f}" if errors else "-"
+            at = " | ".join(f"{c.at(t) * 100:.2f}" for t in (0, 20, 60, 100))
+            lines.append(f"| {name} | {at} | {c.steps[-1]} | {c.outcome} | {error} |")
     (out / "results.md").write_text("\n".join(lines) + "\n")
     return results
 
