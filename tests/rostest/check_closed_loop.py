@@ -8,7 +8,6 @@ import subprocess
 import sys
 import tempfile
 import threading
-import time
 import unittest
 
 import numpy as np
@@ -19,6 +18,7 @@ import rostest
 
 from rope_common import goals, trials
 from rope_common.conversions import numpy_to_rope_state
+from rope_common.testing import wait_for
 from rope_msgs.msg import PlannerStatus, RopeState
 
 START_SEED = 3
@@ -36,7 +36,7 @@ class ClosedLoopTest(unittest.TestCase):
         self.lock = threading.Lock()
         self.statuses: list[PlannerStatus] = []
         self.sub = rospy.Subscriber("/mppi/status", PlannerStatus, self.on_status, queue_size=100)
-        self.wait_for(lambda: self.sub.get_num_connections() > 0, "mppi_node's status", 120)
+        wait_for(lambda: self.sub.get_num_connections() > 0, "mppi_node's status", 120)
 
     def tearDown(self) -> None:
         self.sub.unregister()
@@ -49,22 +49,13 @@ class ClosedLoopTest(unittest.TestCase):
         with self.lock:
             return next((s for s in self.statuses if predicate(s)), None)
 
-    def wait_for(self, condition, what: str, timeout: float) -> None:
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if time.monotonic() > deadline:
-                self.fail(f"timed out after {timeout:.0f} s waiting for {what}")
-            time.sleep(0.1)
-
     def test_1_malformed_goal_is_rejected_with_the_reason(self) -> None:
         pub = rospy.Publisher("/rope/goal", RopeState, queue_size=1, latch=True)
         bad = numpy_to_rope_state(nearby_goal(), rospy.Time.now())
         bad.points = bad.points[:64]
-        self.wait_for(lambda: pub.get_num_connections() > 0, "mppi_node subscribing /rope/goal", 60)
+        wait_for(lambda: pub.get_num_connections() > 0, "mppi_node subscribing /rope/goal", 60)
         pub.publish(bad)
-        self.wait_for(
-            lambda: self.seen(lambda s: "goal rejected" in s.message), "the rejection", 30
-        )
+        wait_for(lambda: self.seen(lambda s: "goal rejected" in s.message), "the rejection", 30)
         rejection = self.seen(lambda s: "goal rejected" in s.message)
         self.assertEqual(rejection.state, PlannerStatus.FAILED)
         self.assertIn("64", rejection.message)
@@ -83,13 +74,13 @@ class ClosedLoopTest(unittest.TestCase):
             trial = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
             try:
                 # Once the first action has been executed, kill the dynamics server mid-trial.
-                self.wait_for(
+                wait_for(
                     lambda: self.seen(lambda s: s.step >= 1) is not None, "the first action", 300
                 )
                 killed_at = rospy.Time.now()
                 _, failed = rosnode.kill_nodes(["/dynamics_server"])
                 self.assertEqual(failed, [])
-                self.wait_for(
+                wait_for(
                     lambda: self.seen(
                         lambda s: s.header.stamp >= killed_at
                         and s.state == PlannerStatus.FAILED

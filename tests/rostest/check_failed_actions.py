@@ -16,6 +16,7 @@ import rostest
 import tf2_ros
 
 from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
+from rope_common.testing import wait_for
 from rope_msgs.msg import PlannerStatus, RopeState
 from rope_msgs.srv import ResetRope
 
@@ -39,7 +40,7 @@ class FailedActionsTest(unittest.TestCase):
             "/mppi/status", PlannerStatus, self.on_status, queue_size=100
         )
         self.true_sub = rospy.Subscriber("/rope/state_true", RopeState, self.on_true, queue_size=1)
-        self.wait_for(lambda: self.goal_pub.get_num_connections() > 0, "mppi_node", 120)
+        wait_for(lambda: self.goal_pub.get_num_connections() > 0, "mppi_node", 120)
         self.tf = tf2_ros.Buffer()
         self.tf_listener = tf2_ros.TransformListener(self.tf)
 
@@ -58,13 +59,6 @@ class FailedActionsTest(unittest.TestCase):
         with self.lock:
             return list(self.statuses[index:])
 
-    def wait_for(self, condition, what: str, timeout: float) -> None:
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if time.monotonic() > deadline:
-                self.fail(f"timed out after {timeout:.0f} s waiting for {what}")
-            time.sleep(0.1)
-
     def test_failed_actions_stop_the_trial_and_a_new_goal_runs_again(self) -> None:
         rospy.wait_for_service("/dynamics/rollout", timeout=120)  # no planning failures
         rospy.wait_for_service("/sim/reset", timeout=60)
@@ -73,7 +67,7 @@ class FailedActionsTest(unittest.TestCase):
 
         first = len(self.since(0))
         self.goal_pub.publish(numpy_to_rope_state(GOAL, rospy.Time.now()))
-        self.wait_for(
+        wait_for(
             lambda: any(s.state == PlannerStatus.STOPPED for s in self.since(first)),
             "STOPPED after the failed actions",
             180,
@@ -99,7 +93,7 @@ class FailedActionsTest(unittest.TestCase):
         time.sleep(1.0)
         second = len(self.since(0))
         self.goal_pub.publish(numpy_to_rope_state(GOAL, rospy.Time.now()))
-        self.wait_for(
+        wait_for(
             lambda: any(s.state == PlannerStatus.STOPPED for s in self.since(second)),
             "the second goal's trial to end",
             180,

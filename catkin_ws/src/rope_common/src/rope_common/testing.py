@@ -1,5 +1,6 @@
 """Helpers for the stack's tests: the latest message on each topic and a node's error reports on
-/rosout (for rostest test nodes), and running a package's tool with rosrun."""
+/rosout (for rostest test nodes), waiting for a condition, and running a package's tool with
+rosrun."""
 
 from __future__ import annotations
 
@@ -9,6 +10,16 @@ import time
 
 import rospy
 from rosgraph_msgs.msg import Log
+
+
+def wait_for(condition, what: str, timeout_s: float) -> None:
+    """Returns once ``condition()`` is true; AssertionError naming ``what`` after ``timeout_s``
+    wall seconds (a rostest on sim time may run far faster or slower than the wall clock)."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+        time.sleep(0.1)
 
 
 class LatestMessages:
