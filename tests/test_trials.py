@@ -183,6 +183,20 @@ def test_clear_experiment_pairs_are_clear_reachable_and_laid_from_a_file(tmp_pat
         experiment.choose_pair(tmp_path, 1, 100, 0.3, "loops")
 
 
+def test_experiment_pairs_keep_inside_the_workspace(tmp_path):
+    """Seed 4104 (pair 4's first candidate that is clear and reachable) has a goal 0.54 m from
+    the table centre, beyond the 1 m workspace that mppi_node accepts: choose_pair passes it by."""
+    from rope_common import experiment  # noqa: PLC0415
+
+    skipped = np.concatenate(experiment._clear_pair(4104, 0.3))
+    assert np.abs(skipped).max() > experiment.WORKSPACE_HALF_M
+    assert goals.all_reachable(skipped)
+    chosen = experiment.choose_pair(tmp_path, 4, 100, 0.3)
+    assert chosen["start_seed"] > 4104
+    both = np.concatenate([chosen["start_points_m"], chosen["points_m"]])
+    assert np.abs(both).max() <= experiment.WORKSPACE_HALF_M - experiment.EDGE_MARGIN_M
+
+
 def test_reachability_and_near_goal_errors():
     assert not goals.all_reachable(np.array([[0.0, 0.0], [0.45, 0.45]]))  # far corner
     assert goals.all_reachable(np.array([[0.0, 0.0], [-0.1, 0.3]]))

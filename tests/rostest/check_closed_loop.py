@@ -61,6 +61,17 @@ class ClosedLoopTest(unittest.TestCase):
         self.assertIn("64", rejection.message)
         pub.unregister()
         self.assertIn("/mppi_node", rosnode.get_node_names())
+        # run_trial refuses a goal beyond the workspace before it resets anything.
+        with tempfile.TemporaryDirectory() as tmp:
+            goal_file = os.path.join(tmp, "goal.json")
+            with open(goal_file, "w") as f:
+                json.dump({"points_m": (nearby_goal() + [0.0, 0.3]).tolist()}, f)
+            command = [sys.executable, "-m", "rope_common.trials", "run", "--goal-state"]
+            command += [goal_file, "--steps", "5", "--bag", os.path.join(tmp, "t.bag")]
+            done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+            self.assertFalse(os.path.exists(os.path.join(tmp, "t.bag")))
+        self.assertEqual(done.returncode, 1, done.stderr)
+        self.assertIn("outside the workspace", done.stderr)
 
     def test_2_trial_closes_the_loop_and_survives_a_dynamics_restart(self) -> None:
         with tempfile.TemporaryDirectory() as tmp:

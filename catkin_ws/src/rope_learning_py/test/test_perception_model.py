@@ -178,6 +178,25 @@ def test_direction_agnostic_loss_is_symmetric_and_zero_for_either_ordering():
     assert math.isclose(shifted["mean_dev_m"], 0.01, rel_tol=1e-4)
 
 
+
+def test_coarse_loss_weight_is_a_weighted_mean_of_the_levels():
+    g = torch.Generator().manual_seed(2)
+    truth = torch.rand(4, 65, 2, generator=g)
+    levels = [subsample(truth, n) + 0.01 * n for n in (9, 17, 33, 65)]
+    each = [float(direction_agnostic_sq(lv, subsample(truth, lv.shape[1])).mean()) for lv in levels]
+    assert math.isclose(float(levels_loss(levels, truth)), np.mean(each), rel_tol=1e-6)
+    weighted = float(levels_loss(levels, truth, coarse_weight=4.0))
+    assert math.isclose(weighted, (4 * each[0] + sum(each[1:])) / 7, rel_tol=1e-6)
+
+
+@pytest.mark.parametrize("kind", ["coarse_to_fine", "direct"])
+def test_head_pool_sets_the_grid_the_heads_see(kind):
+    model = PerceptionNet(perception_config(kind, "cpu", head_pool=14, **TINY)).eval()
+    features, pooled = model.backbone(torch.randn(2, 3, 224, 224))
+    assert pooled.shape == (2, 4, 14, 14) and features[4].shape[-1] == 14
+    assert model(torch.randn(2, 3, 224, 224)).shape == (2, 65, 2)
+
+
 @pytest.mark.parametrize("op", range(8))
 def test_dihedral_augmentation_moves_the_points_with_the_image(op):
     # A dot drawn at each of three points must be found where the transformed points say.

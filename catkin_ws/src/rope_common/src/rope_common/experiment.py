@@ -24,8 +24,8 @@ trial that stopped once the estimate said 2 cm ended 2.4-2.9 cm from the goal in
 step budget is spent.
 
 Both: ``--goal-radius-m`` defaults to 0.3 m (goals about 11-12 cm from the start in average
-deviation); a pair is kept only when the arm can reach every point of both ropes (rope_mpc's
-reachable_points). Independent random ropes in the 1 m workspace lie
+deviation); a pair is kept only when both ropes lie at least 5 cm inside the workspace's edge
+and the arm can reach every point of both (rope_mpc's reachable_points). Independent random ropes in the 1 m workspace lie
 30-60 cm apart, farther than 60 actions of at most 3 cm can carry a whole rope, and a third of
 the workspace is out of the arm's reach. The chosen pair is written to DIR/pairs/pairNNN.json
 (seeds, both states, L(0)) and reused. A trial whose bag is in DIR/bags with its ``.done`` marker
@@ -117,6 +117,10 @@ LAYOUTS = ("clear", "bspline")
 MIN_STRAND_GAP_M = 0.03  # clear layouts: two points >= MIN_STRAND_ARC_M apart along the rope
 MIN_STRAND_ARC_M = 0.1
 ROPE_LENGTH_M = 1.0  # panda_bullet_sim config/rope.yaml length_m
+# Starts and goals keep this far inside the 1 m workspace (the top-down image's edge, and
+# mppi_node refuses a goal beyond it).
+WORKSPACE_HALF_M = 0.5
+EDGE_MARGIN_M = 0.05
 
 
 def pair_path(out: pathlib.Path, pair: int) -> pathlib.Path:
@@ -140,8 +144,9 @@ def choose_pair(
     out: pathlib.Path, pair: int, first_seed: int, radius_m: float, layout: str = "clear"
 ) -> dict:
     """Pair ``pair``'s seeds and states: read back when chosen before (with the same radius and
-    layout), else the first seed from first_seed + 1000 pair whose start and goal are reachable
-    (and, for the clear layout, clear of themselves)."""
+    layout), else the first seed from first_seed + 1000 pair whose start and goal lie at least
+    EDGE_MARGIN_M inside the workspace and are reachable (and, for the clear layout, clear of
+    themselves)."""
     if layout not in LAYOUTS:
         raise goals.GoalError(f"--layout is {layout!r}, expected one of {LAYOUTS}")
     path = pair_path(out, pair)
@@ -169,7 +174,9 @@ def choose_pair(
         else:
             start = goals.goal_from_seed(start_seed)
             goal = goals.goal_near_seed(goal_seed, start_seed, radius_m)
-        if goals.all_reachable(np.concatenate([start, goal])):
+        both = np.concatenate([start, goal])
+        inside = float(np.abs(both).max()) <= WORKSPACE_HALF_M - EDGE_MARGIN_M
+        if inside and goals.all_reachable(both):
             chosen = {
                 "pair": pair,
                 "layout": layout,

@@ -372,6 +372,16 @@ def run_main(argv: list[str] | None = None) -> int:
         )
         return 1
     rospy.init_node("run_trial", anonymous=True)
+    half_workspace = 0.5 * float(rospy.get_param("/workspace_m", 1.0))
+    goal_name = args.goal_state or f"--goal-seed {args.goal_seed}"
+    for name, points in ((goal_name, goal_points), (args.start_state, start_points)):
+        if points is not None and float(np.abs(points).max()) > half_workspace:
+            print(
+                f"run_trial: {name} reaches {float(np.abs(points).max()):.3f} m from the table "
+                f"centre, outside the workspace (half side {half_workspace:.3f} m, /workspace_m)",
+                file=sys.stderr,
+            )
+            return 1
     try:
         rospy.wait_for_service("/sim/reset", timeout=30)
         reset_rope = rospy.ServiceProxy("/sim/reset", ResetRope)
@@ -388,7 +398,7 @@ def run_main(argv: list[str] | None = None) -> int:
     pathlib.Path(args.bag).parent.mkdir(parents=True, exist_ok=True)
     recorder = TrialRecorder(args.bag, args.image_period)
     finished = threading.Event()
-    outcome = {"state": None}
+    outcome = {"state": None, "rejected": None}
     started = {"stamp": None}
     latest_true = {"points": None}
 
@@ -417,6 +427,9 @@ def run_main(argv: list[str] | None = None) -> int:
             )
         if msg.state in (PlannerStatus.REACHED, PlannerStatus.STOPPED):
             outcome["state"] = STATE_NAMES[msg.state]
+            finished.set()
+        elif msg.state == PlannerStatus.FAILED and msg.message.startswith("goal rejected"):
+            outcome["rejected"] = msg.message  # the planner will not run this trial
             finished.set()
 
     goal_pub = rospy.Publisher("/rope/goal", RopeState, queue_size=1, latch=True)
@@ -455,6 +468,8 @@ def run_main(argv: list[str] | None = None) -> int:
         for s in subs:
             s.unregister()
         recorder.close()
+    if outcome["rejected"]:
+        print(f"run_trial: mppi_node refused the goal: {outcome['rejected']}", file=sys.stderr)
     print(
         f"run_trial: {outcome['state'] or 'unfinished'} after "
         f"{time.monotonic() - wall_start:.0f} s; bag {args.bag}",

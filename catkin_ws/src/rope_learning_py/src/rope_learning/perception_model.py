@@ -62,6 +62,9 @@ COMMON = {
     "freeze_backbone": False,
     "coord_channels": False,
     "head_batch_norm": False,
+    # The side of the grid block 5 is max-pooled to for the coarse (or direct) head: 7 as VGG16;
+    # 14 keeps the cpu preset's block 5 (14 x 14 after the stride-2 stem) unpooled.
+    "head_pool": CROP,
 }
 
 
@@ -94,7 +97,7 @@ def _mlp(sizes: list[int], batch_norm: bool = False) -> nn.Sequential:
 class Backbone(nn.Module):
     """Five blocks of 3 x 3 convolutions, each but the first after a 2 x 2 max pool (the first
     after the stem's stride, if any); returns the last convolution of every block and block 5 max
-    pooled to 7 x 7 (VGG16's 2 x 2 pool at 224 x 224; nothing to pool after a stride-2 stem)."""
+    pooled to ``head_pool`` x ``head_pool`` (7: VGG16's 2 x 2 pool at 224 x 224)."""
 
     def __init__(
         self,
@@ -103,8 +106,10 @@ class Backbone(nn.Module):
         stem_stride: int,
         batch_norm: bool,
         coord_channels: bool = False,
+        head_pool: int = CROP,
     ):
         super().__init__()
+        self.head_pool = head_pool
         if len(widths) != 5 or len(convs) != 5:
             raise ValueError(f"widths {widths} and convs {convs} must have 5 entries (blocks)")
         self.coord_channels = coord_channels
@@ -140,7 +145,7 @@ class Backbone(nn.Module):
                 x = F.max_pool2d(x, 2)
             x = block(x)
             features.append(x)
-        return features, F.adaptive_max_pool2d(x, CROP)
+        return features, F.adaptive_max_pool2d(x, self.head_pool)
 
     def conv_layers(self) -> list[nn.Conv2d]:
         return [m for m in self.modules() if isinstance(m, nn.Conv2d)]
@@ -252,9 +257,10 @@ class PerceptionNet(nn.Module):
             config["stem_stride"],
             config["batch_norm"],
             config.get("coord_channels", False),
+            config.get("head_pool", CROP),
         )
         widths = config["widths"]
-        last = widths[4] * CROP * CROP
+        last = widths[4] * config.get("head_pool", CROP) ** 2
         head_bn = config.get("head_batch_norm", False)
         if self.kind == "direct":
             self.direct_head = _mlp([last, *config["direct_hidden"], 2 * NUM_POINTS], head_bn)
@@ -351,12 +357,17 @@ def orient_like(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return torch.where((backward < forward)[:, None, None], target.flip(1), target)
 
 
-def levels_loss(levels: list[torch.Tensor], target: torch.Tensor) -> torch.Tensor:
-    """Mean over levels and samples of the direction-agnostic mean squared point error."""
-    total = 0.0
-    for points in levels:
-        total = total + direction_agnostic_sq(points, subsample(target, points.shape[1])).mean()
-    return total / len(levels)
+def levels_loss(
+    levels: list[torch.Tensor], target: torch.Tensor, coarse_weight: float = 1.0
+) -> torch.Tensor:
+    """Mean over levels and samples of the direction-agnostic mean squared point error; with
+    ``coarse_weight`` the first level counts that many times a finer one (a weighted mean)."""
+    total, weights = 0.0, 0.0
+    for i, points in enumerate(levels):
+        weight = coarse_weight if i == 0 else 1.0
+        sq = direction_agnostic_sq(points, subsample(target, points.shape[1])).mean()
+        total, weights = total + weight * sq, weights + weight
+    return total / weights
 
 
 def perturbed_coarse(

@@ -70,6 +70,8 @@ class PerceptionTrainOptions:
     # added with the weight below. 0: off (the shipped models before it).
     refine_teacher_sigma_m: float = 0.0
     refine_teacher_weight: float = 1.0
+    # The coarse level's weight in the loss against 1 for each finer level (levels_loss).
+    coarse_loss_weight: float = 1.0
     seed: int = 0
     threads: int = 0  # 0: torch's default
 
@@ -78,10 +80,15 @@ class PerceptionTrainOptions:
         return options_from_dict(cls, values, source)
 
 
+def full_config(config: dict[str, Any]) -> dict[str, Any]:
+    """A config with the keys it predates at their defaults; unknown keys are refused."""
+    rest = {k: v for k, v in config.items() if k not in ("kind", "preset")}
+    return perception_config(config["kind"], config["preset"], **rest)
+
+
 def build_perception_model(config: dict[str, Any]) -> PerceptionNet:
     """The network of a full config (as perception_config makes); unknown keys are refused."""
-    rest = {k: v for k, v in config.items() if k not in ("kind", "preset")}
-    return PerceptionNet(perception_config(config["kind"], config["preset"], **rest))
+    return PerceptionNet(full_config(config))
 
 
 def load_perception_model(path: str | pathlib.Path) -> tuple[PerceptionNet, dict[str, Any]]:
@@ -233,7 +240,7 @@ def train_perception(
         log(f"backbone weights from {backbone_weights}: {len(loaded)} tensors")
     if init_checkpoint:
         source = read_checkpoint(init_checkpoint, CHECKPOINT_KIND)
-        if source["config"] != model_config:
+        if full_config(source["config"]) != full_config(model_config):
             raise CheckpointError(
                 f"checkpoint {init_checkpoint} has config {source['config']}, this run "
                 f"{model_config}: --init-checkpoint needs the same network"
@@ -292,7 +299,9 @@ def train_perception(
                 images = appearance_batch(images, generator)
             features, pooled = model.backbone(normalize_images(images.to(dev)))
             points = points.to(dev)
-            loss = levels_loss(model.levels_from_features(features, pooled), points)
+            loss = levels_loss(
+                model.levels_from_features(features, pooled), points, options.coarse_loss_weight
+            )
             if options.refine_teacher_sigma_m > 0 and model.kind == "coarse_to_fine":
                 sigma = options.refine_teacher_sigma_m * 2.0 / workspace  # normalised units
                 start = perturbed_coarse(points.cpu(), sigma, generator).to(dev)
