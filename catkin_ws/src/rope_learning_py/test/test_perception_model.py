@@ -178,7 +178,6 @@ def test_direction_agnostic_loss_is_symmetric_and_zero_for_either_ordering():
     assert math.isclose(shifted["mean_dev_m"], 0.01, rel_tol=1e-4)
 
 
-
 def test_coarse_loss_weight_is_a_weighted_mean_of_the_levels():
     g = torch.Generator().manual_seed(2)
     truth = torch.rand(4, 65, 2, generator=g)

@@ -24,17 +24,17 @@ trial that stopped once the estimate said 2 cm ended 2.4-2.9 cm from the goal in
 step budget is spent.
 
 Both: ``--goal-radius-m`` defaults to 0.3 m (goals about 11-12 cm from the start in average
-deviation); a pair is kept only when both ropes lie at least 5 cm inside the workspace's edge
-and the arm can reach every point of both (rope_mpc's reachable_points). Independent random ropes in the 1 m workspace lie
-30-60 cm apart, farther than 60 actions of at most 3 cm can carry a whole rope, and a third of
-the workspace is out of the arm's reach. The chosen pair is written to DIR/pairs/pairNNN.json
-(seeds, both states, L(0)) and reused. A trial whose bag is in DIR/bags with its ``.done`` marker
-is skipped, so an interrupted experiment resumes where it stopped. Each finished trial's L(t) is
-also kept in DIR/trials/METHOD_pairNNN.json (with the commit it ran at, from its marker), a few
-kilobytes, so a folder without its bags (they hold the images and are large) still reports and
-resumes: copy pairs/ and trials/ to carry an experiment to another machine (a trial with a
-record counts as done). ``report`` writes
-DIR/results.json, DIR/results.md (a table per method and one per trial), DIR/l_of_t.csv and
+deviation); a pair is kept only when both ropes lie at least 5 cm inside the workspace's edge and
+the arm can reach every point of both (rope_mpc's reachable_points). Independent random ropes in the
+1 m workspace lie 30-60 cm apart, farther than 60 actions of at most 3 cm can carry a whole rope,
+and a third of the workspace is out of the arm's reach. The chosen pair is written to
+DIR/pairs/pairNNN.json (seeds, both states, L(0)) and reused. A trial whose bag is in DIR/bags with
+its ``.done`` marker is skipped, so an interrupted experiment resumes where it stopped. Each
+finished trial's L(t) is also kept in DIR/trials/METHOD_pairNNN.json (with the commit it ran at,
+from its marker), a few kilobytes, so a folder without its bags (they hold the images and are large)
+still reports and resumes: copy pairs/ and trials/ to carry an experiment to another machine (a
+trial with a record counts as done). ``report`` writes DIR/results.json, DIR/results.md (a table per
+method and one per trial), DIR/l_of_t.csv and
 DIR/l_of_t.png from those records."""
 
 import argparse
