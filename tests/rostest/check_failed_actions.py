@@ -59,21 +59,24 @@ class FailedActionsTest(unittest.TestCase):
         with self.lock:
             return list(self.statuses[index:])
 
+    def run_goal(self, what: str) -> tuple[PlannerStatus, list[PlannerStatus]]:
+        """Publishes GOAL and waits for the trial it starts to end: its STOPPED status and every
+        status since the goal."""
+        first = len(self.since(0))
+        self.goal_pub.publish(numpy_to_rope_state(GOAL, rospy.Time.now()))
+        wait_for(
+            lambda: any(s.state == PlannerStatus.STOPPED for s in self.since(first)), what, 180
+        )
+        statuses = self.since(first)
+        return next(s for s in statuses if s.state == PlannerStatus.STOPPED), statuses
+
     def test_failed_actions_stop_the_trial_and_a_new_goal_runs_again(self) -> None:
         rospy.wait_for_service("/dynamics/rollout", timeout=120)  # no planning failures
         rospy.wait_for_service("/sim/reset", timeout=60)
         reset = rospy.ServiceProxy("/sim/reset", ResetRope)(state=numpy_to_rope_state(ROPE))
         self.assertTrue(reset.success, reset.message)
 
-        first = len(self.since(0))
-        self.goal_pub.publish(numpy_to_rope_state(GOAL, rospy.Time.now()))
-        wait_for(
-            lambda: any(s.state == PlannerStatus.STOPPED for s in self.since(first)),
-            "STOPPED after the failed actions",
-            180,
-        )
-        statuses = self.since(first)
-        stopped = next(s for s in statuses if s.state == PlannerStatus.STOPPED)
+        stopped, statuses = self.run_goal("STOPPED after the failed actions")
         self.assertIn("3 actions in a row failed", stopped.message)
         self.assertEqual(stopped.step, 0, "an action was executed with an estimate 6 cm off")
         failures = [s for s in statuses if s.state == PlannerStatus.FAILED]
@@ -91,14 +94,7 @@ class FailedActionsTest(unittest.TestCase):
         with self.lock:
             self.offset_m = 0.0
         time.sleep(1.0)
-        second = len(self.since(0))
-        self.goal_pub.publish(numpy_to_rope_state(GOAL, rospy.Time.now()))
-        wait_for(
-            lambda: any(s.state == PlannerStatus.STOPPED for s in self.since(second)),
-            "the second goal's trial to end",
-            180,
-        )
-        stopped = next(s for s in self.since(second) if s.state == PlannerStatus.STOPPED)
+        stopped, _ = self.run_goal("the second goal's trial to end")
         self.assertEqual(stopped.step, 2, stopped.message)
         self.assertIn("max_steps", stopped.message)
         self.assertIn("/mppi_node", rosnode.get_node_names())

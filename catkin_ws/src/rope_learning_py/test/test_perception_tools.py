@@ -69,6 +69,29 @@ def trained(dataset, tmp_path_factory):
     return out, config, result
 
 
+def test_channels_last_training_gives_the_same_run(dataset, tmp_path):
+    """channels_last changes the memory layout only: one epoch each way, the same losses and
+    validation error (up to float rounding), and a channels-last checkpoint loads as usual."""
+    from rope_learning.perception_model import perception_config  # noqa: PLC0415
+    from rope_learning.perception_training import (  # noqa: PLC0415
+        PerceptionTrainOptions,
+        load_perception_model,
+        train_perception,
+    )
+
+    config = perception_config(
+        "coarse_to_fine", "cpu", widths=[4, 4, 8, 8, 8], coarse_hidden=[32], refine_hidden=[16]
+    )
+    metrics = {}
+    for layout in (True, False):
+        options = PerceptionTrainOptions(epochs=1, batch_size=8, channels_last=layout)
+        out = tmp_path / f"layout_{layout}.pt"
+        metrics[layout] = train_perception(config, options, dataset, out, progress=False, log=str)
+        load_perception_model(out)
+    for key in ("train_loss", "val_rms_m", "train_rms_m"):
+        assert metrics[True][key] == pytest.approx(metrics[False][key], rel=1e-3), key
+
+
 def test_training_writes_checkpoint_curves_and_card_and_resumes(trained, dataset):
     out, config, result = trained
     assert out.with_suffix(".png").stat().st_size > 1000

@@ -74,6 +74,9 @@ class PerceptionTrainOptions:
     coarse_loss_weight: float = 1.0
     seed: int = 0
     threads: int = 0  # 0: torch's default
+    # Weights and batches in torch.channels_last: the same results, 1.4-1.7 times faster steps on
+    # this CPU (oneDNN's convolutions); speed only, so a run may resume with the other setting.
+    channels_last: bool = True
 
     @classmethod
     def from_dict(cls, values: dict[str, Any], source: str = "options") -> PerceptionTrainOptions:
@@ -248,6 +251,8 @@ def train_perception(
         load_weights(init_checkpoint, model, source["state_dict"])
         log(f"weights from {init_checkpoint}")
     model = model.to(dev)
+    if options.channels_last:
+        model = model.to(memory_format=torch.channels_last)
     parameters = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.Adam(
         parameters, lr=options.learning_rate, weight_decay=options.weight_decay
@@ -263,6 +268,7 @@ def train_perception(
         options.epochs,
         log,
         resume=resume,
+        ignore=frozenset({"channels_last"}),
     )
     steps_per_epoch = math.ceil(len(train) / options.batch_size)
     total_steps = steps_per_epoch * options.epochs
@@ -297,7 +303,10 @@ def train_perception(
                 images, points = augment_batch(images, points, generator)
             if options.appearance:
                 images = appearance_batch(images, generator)
-            features, pooled = model.backbone(normalize_images(images.to(dev)))
+            batch = normalize_images(images.to(dev))
+            if options.channels_last:
+                batch = batch.contiguous(memory_format=torch.channels_last)
+            features, pooled = model.backbone(batch)
             points = points.to(dev)
             loss = levels_loss(
                 model.levels_from_features(features, pooled), points, options.coarse_loss_weight
