@@ -74,7 +74,7 @@ class PerceptionTrainOptions:
     coarse_loss_weight: float = 1.0
     seed: int = 0
     threads: int = 0  # 0: torch's default
-    # Weights and batches in torch.channels_last: the same results, 1.4-1.7 times faster steps on
+    # Weights and batches in torch.channels_last: the same results, 1.36 times faster steps on
     # this CPU (oneDNN's convolutions); speed only, so a run may resume with the other setting.
     channels_last: bool = True
 
