@@ -66,8 +66,9 @@ class ClosedLoopTest(unittest.TestCase):
             goal_file = os.path.join(tmp, "goal.json")
             with open(goal_file, "w") as f:
                 json.dump({"points_m": (nearby_goal() + [0.0, 0.3]).tolist()}, f)
-            command = [sys.executable, "-m", "rope_common.trials", "run", "--goal-state"]
-            command += [goal_file, "--steps", "5", "--bag", os.path.join(tmp, "t.bag")]
+            command = [sys.executable, "-m", "rope_common.trials", "run"]
+            command += ["--start-seed", str(START_SEED), "--goal-state", goal_file]
+            command += ["--steps", "5", "--bag", os.path.join(tmp, "t.bag")]
             done = subprocess.run(command, capture_output=True, text=True, timeout=120)
             self.assertFalse(os.path.exists(os.path.join(tmp, "t.bag")))
         self.assertEqual(done.returncode, 1, done.stderr)
