@@ -190,10 +190,18 @@ def test_coarse_loss_weight_is_a_weighted_mean_of_the_levels():
 
 @pytest.mark.parametrize("kind", ["coarse_to_fine", "direct"])
 def test_head_pool_sets_the_grid_the_heads_see(kind):
-    model = PerceptionNet(perception_config(kind, "cpu", head_pool=14, **TINY)).eval()
+    # Without the strided stem block 5 is 14 x 14 at 224 x 224: head_pool 14 leaves it unpooled.
+    unstrided = dict(TINY, stem_stride=1)
+    model = PerceptionNet(perception_config(kind, "cpu", head_pool=14, **unstrided)).eval()
     features, pooled = model.backbone(torch.randn(2, 3, 224, 224))
     assert pooled.shape == (2, 4, 14, 14) and features[4].shape[-1] == 14
+    assert torch.equal(pooled, features[4])
     assert model(torch.randn(2, 3, 224, 224)).shape == (2, 65, 2)
+    # The cpu preset's stem halves the image first: its block 5 is 7 x 7, and a larger head_pool
+    # would only repeat its values.
+    strided = PerceptionNet(perception_config(kind, "cpu", head_pool=14, **TINY)).eval()
+    with pytest.raises(ValueError, match=r"head_pool 14 is larger than block 5's 7 x 7"):
+        strided(torch.randn(1, 3, 224, 224))
 
 
 @pytest.mark.parametrize("op", range(8))

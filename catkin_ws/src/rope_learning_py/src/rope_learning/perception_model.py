@@ -62,8 +62,8 @@ COMMON = {
     "freeze_backbone": False,
     "coord_channels": False,
     "head_batch_norm": False,
-    # The side of the grid block 5 is max-pooled to for the coarse (or direct) head: 7 as VGG16;
-    # 14 keeps the cpu preset's block 5 (14 x 14 after the stride-2 stem) unpooled.
+    # The side of the grid block 5 is max-pooled to for the coarse (or direct) head: 7 as VGG16,
+    # at most block 5's own side (14 for the paper preset at 224 x 224, 7 for the cpu preset).
     "head_pool": CROP,
 }
 
@@ -145,6 +145,11 @@ class Backbone(nn.Module):
                 x = F.max_pool2d(x, 2)
             x = block(x)
             features.append(x)
+        if x.shape[-1] < self.head_pool or x.shape[-2] < self.head_pool:
+            raise ValueError(
+                f"head_pool {self.head_pool} is larger than block 5's "
+                f"{x.shape[-2]} x {x.shape[-1]} grid: it would repeat values, not add any"
+            )
         return features, F.adaptive_max_pool2d(x, self.head_pool)
 
     def conv_layers(self) -> list[nn.Conv2d]:
