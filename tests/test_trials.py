@@ -140,6 +140,26 @@ def test_set_goal_exits_non_zero_with_the_reason(tmp_path, capsys):
     assert "is not a file" in capsys.readouterr().err
 
 
+def test_goal_from_an_image_with_and_without_the_symmetries(tmp_path):
+    """The shipped perception model on a drawn rope (no refinement): both settings give 65 finite
+    points in metres inside the workspace, and the two estimates differ (a median of 8 answers)."""
+    import cv2
+
+    image = np.full((224, 224, 3), 255, np.uint8)
+    cv2.line(image, (40, 100), (180, 130), (40, 40, 200), 5)  # BGR: a red rope on white
+    path = tmp_path / "goal.png"
+    cv2.imwrite(str(path), image)
+    checkpoint = goals.default_checkpoint()
+    eight = goals.goal_from_image(str(path), checkpoint, False, 1.0)
+    one = goals.goal_from_image(str(path), checkpoint, False, 1.0, symmetries=1)
+    for points in (eight, one):
+        assert points.shape == (65, 2) and np.isfinite(points).all()
+        assert np.abs(points).max() < 0.5
+    assert not np.allclose(eight, one)
+    with pytest.raises(goals.GoalError, match="invalid choice: 3"):
+        goals.goal_from_image(str(path), checkpoint, False, 1.0, symmetries=3)
+
+
 def test_experiment_pairs_are_near_reachable_and_reused(tmp_path):
     """choose_pair through the real rope_state_for_seed and reachable_points: the goal lies
     within the radius's reach of the start, every point of both is reachable, the choice is

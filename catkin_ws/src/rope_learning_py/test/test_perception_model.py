@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from rope_learning.checkpoints import CheckpointError, save_checkpoint
-from rope_learning.perception_data import augment_batch, dihedral, split_by_file
+from rope_learning.perception_data import augment_batch, dihedral, split_by_file, undo_dihedral
 from rope_learning.perception_inference import fit_image
 from rope_learning.perception_model import (
     PerceptionNet,
@@ -28,6 +28,8 @@ from rope_learning.perception_training import (
     CHECKPOINT_KIND,
     load_perception_model,
     perception_metrics,
+    predict,
+    symmetric_median,
 )
 
 TINY = {
@@ -223,6 +225,68 @@ def test_dihedral_augmentation_moves_the_points_with_the_image(op):
         image.expand(4, -1, -1, -1), points.expand(4, -1, -1), generator
     )
     assert batch_images.shape == (4, 224, 224, 3) and batch_points.shape == (4, 3, 2)
+
+
+@pytest.mark.parametrize("op", range(8))
+def test_undo_dihedral_maps_points_back(op):
+    points = torch.rand(3, 65, 2, generator=torch.Generator().manual_seed(op)) * 2 - 1
+    image = torch.zeros(3, 8, 8, 3, dtype=torch.uint8)
+    assert torch.equal(undo_dihedral(dihedral(image, points, op)[1], op), points)
+
+
+class TwoBlobChain(torch.nn.Module):
+    """A stand-in network that commutes with the square's symmetries: 65 points from the centroid
+    of the red pixels to that of the green ones (normalised coordinates, align_corners=False)."""
+
+    def __init__(self):
+        super().__init__()
+        self.unused = torch.nn.Parameter(torch.zeros(1))
+        self.seeds = []
+
+    def forward(self, images, seed=None, passes=1):
+        self.seeds.append(seed)
+        _, _, h, w = images.shape
+        xs = (torch.arange(w) * 2 + 1) / w - 1
+        ys = (torch.arange(h) * 2 + 1) / h - 1
+        grid = torch.stack(torch.meshgrid(xs, ys, indexing="xy"), -1)  # (H, W, 2): x, y
+
+        def centroid(mask):
+            weights = mask.float()[..., None]
+            return (grid * weights).sum((1, 2)) / weights.sum((1, 2))
+
+        red = centroid((images[:, 0] > 0) & (images[:, 1] < 0))
+        green = centroid((images[:, 1] > 0) & (images[:, 0] < 0))
+        t = torch.linspace(0, 1, 65)[None, :, None]
+        return red[:, None] + t * (green - red)[:, None]
+
+
+def test_eight_symmetries_of_an_equivariant_network_agree_with_one():
+    image = torch.zeros(2, 224, 224, 3, dtype=torch.uint8)
+    image[0, 30:40, 150:170, 0] = 255  # red blob upper right
+    image[0, 180:190, 20:30, 1] = 255  # green blob lower left
+    image[1, 100:110, 60:64, 0] = 255
+    image[1, 10:14, 200:220, 1] = 255
+    model = TwoBlobChain()
+    once = predict(model, image)
+    assert once[0, 0, 0] > 0.2 and once[0, 0, 1] < -0.5  # red end upper right, as drawn
+    eight = predict(model, image, symmetries=8)
+    assert torch.allclose(eight, once, atol=1e-5)
+    seed = once[:, ::8].clone()
+    model.seeds.clear()
+    predict(model, image, coarse=seed, symmetries=8)
+    # Each pass got the seed transformed with its image: mapped back, it is the seed again.
+    assert all(torch.allclose(undo_dihedral(s, op), seed) for op, s in enumerate(model.seeds))
+    with pytest.raises(ValueError, match="symmetries is 4, expected one of"):
+        predict(model, image, symmetries=4)
+
+
+def test_symmetric_median_takes_the_middle_and_ignores_the_ordering():
+    chain = torch.linspace(-0.5, 0.5, 65)[:, None].repeat(1, 2)[None]  # (1, 65, 2)
+    offsets = torch.tensor([-0.3, -0.02, -0.01, 0.0, 0.02, 0.03, 0.04, 0.5])
+    chains = torch.stack([chain + d for d in offsets])
+    chains[1::2] = chains[1::2].flip(2)  # half of them read from the other end
+    median = symmetric_median(chains)  # in the first chain's ordering
+    assert torch.allclose(median, chain + 0.01, atol=1e-6)  # mean of the 4th and 5th: 0.0, 0.02
 
 
 def test_split_by_file_keeps_whole_shards_for_validation():

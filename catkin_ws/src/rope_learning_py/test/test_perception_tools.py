@@ -210,6 +210,20 @@ def test_eval_measures_the_tracking_mode(trained, dataset):
     assert bad.returncode == 1 and "--tracking-error-m is -0.1" in bad.stderr
 
 
+def test_eval_with_the_eight_symmetries(trained, dataset):
+    out, _, _ = trained
+    args = ["--checkpoint", out, "--data", dataset, "--json", "--limit", 8]
+    one = rosrun("rope_learning_py", "eval_perception", *args)
+    eight = rosrun("rope_learning_py", "eval_perception", *args, "--symmetries", 8)
+    assert one.returncode == 0 and eight.returncode == 0, one.stderr + eight.stderr
+    one, eight = json.loads(one.stdout), json.loads(eight.stdout)
+    assert one["symmetries"] == 1 and eight["symmetries"] == 8 and eight["images"] == 8
+    # A tiny network is far from equivariant: the median of its 8 answers is another estimate.
+    assert eight["rms_m"] != one["rms_m"] and eight["rms_m"] > 0
+    bad = rosrun("rope_learning_py", "eval_perception", *args, "--symmetries", 4)
+    assert bad.returncode == 2 and "--symmetries: invalid choice: 4" in bad.stderr
+
+
 def test_eval_tracking_compares_checkpoints_with_the_given_chain(trained, dataset, tmp_path):
     out, _, _ = trained
     plot = tmp_path / "tracking.png"
@@ -247,7 +261,12 @@ def test_estimate_image_on_a_non_square_image(trained, tmp_path):
     )
     assert result.returncode == 0, result.stderr
     estimate = json.loads((tmp_path / "est.json").read_text())
-    assert np.asarray(estimate["points_px"]).shape == (65, 2)
+    assert np.asarray(estimate["points_px"]).shape == (65, 2) and estimate["symmetries"] == 1
+    args = ["--checkpoint", out, "--image", path, "--out", tmp_path / "est8.json"]
+    eight = rosrun("rope_learning_py", "estimate_image", *args, "--symmetries", 8)
+    assert eight.returncode == 0, eight.stderr
+    estimate8 = json.loads((tmp_path / "est8.json").read_text())
+    assert estimate8["symmetries"] == 8 and np.isfinite(estimate8["points_px"]).all()
     assert np.asarray(estimate["points_m"]).shape == (65, 2)
     assert estimate["image_size"] == [420, 300]
     assert (tmp_path / "est.png").stat().st_size > 1000

@@ -4,8 +4,9 @@
 
 1. The goal is shown as an image, as in the paper: the simulator lays the goal rope (the start
    rope of seed S with its first half bent sideways by D metres, fading out towards the middle),
-   its top-down image is saved as DIR/goal.png, and perception with refinement turns that image
-   back into the goal state (DIR/goal.json).
+   its top-down image is saved as DIR/goal.png, and perception (set_goal's default: the network's
+   median over the image's 8 symmetries, no refinement) turns that image back into the goal state
+   (DIR/goal.json).
 2. One recorded closed-loop trial from the rope of seed S toward that goal (run_trial, printing
    L(t) as it goes) into DIR/trial.bag.
 3. DIR/l_of_t.csv and DIR/l_of_t.png (analyze_trials), and DIR/contact_sheet.png: the start, the
@@ -126,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     goal_image = next_image(rospy.Time.now() + rospy.Duration(0.5))
     cv2.imwrite(str(out / "goal.png"), cv2.cvtColor(goal_image, cv2.COLOR_RGB2BGR))
     goal_points = goals.goal_from_image(
-        str(out / "goal.png"), goals.default_checkpoint(), True, camera.workspace_m
+        str(out / "goal.png"), goals.default_checkpoint(), False, camera.workspace_m
     )
     (out / "goal.json").write_text(json.dumps({"points_m": goal_points.tolist()}) + "\n")
     error_cm = trials.deviation(goal_points, goal_true) * 100

@@ -2,8 +2,16 @@
 or from a goal image (perception and refinement), and ``scripts/set_goal``, which latches one on
 ``/rope/goal``.
 
-    scripts/set_goal (--state FILE | --seed S | --image FILE) [--checkpoint C] [--no-refine]
-                     [--save OUT.json] [--duration S]
+    scripts/set_goal (--state FILE | --seed S | --image FILE) [--checkpoint C]
+                     [--refine | --no-refine] [--symmetries 1|8] [--save OUT.json] [--duration S]
+
+A goal image goes through the perception network only, by default as the median of its answers
+over the image's 8 symmetries; --refine adds the image-loss refinement. Measured on 100 plain
+test renders (seed 2001), mean deviation from the true rope: 2.7 cm (8 symmetries), 3.2 cm (one
+pass), 4.4 cm with the refinement after either: the refinement fits the rope's outline better
+(outline distance, median 9.4 -> 3.9 mm) but slides the points along it, and the planner's cost
+compares points (rope_learning_py README, "Test-time symmetries"). For photos of another rope use
+the finetuned checkpoint with --refine.
 
 A state file is JSON with ``points_m``: 65 [x, y] pairs in metres, frame ``table`` (what
 ``estimate_image`` and ``rope_state_for_seed`` write). The goal stays latched while the command
@@ -103,14 +111,18 @@ def all_reachable(points: np.ndarray) -> bool:
     return run.stdout.strip().splitlines()[-1] == "all 1"
 
 
-def goal_from_image(image: str, checkpoint: str, refine: bool, workspace_m: float) -> np.ndarray:
-    """Perception (and the image-loss refinement) on a goal image of any size."""
+def goal_from_image(
+    image: str, checkpoint: str, refine: bool, workspace_m: float, symmetries: int = 8
+) -> np.ndarray:
+    """Perception (and the image-loss refinement) on a goal image of any size; ``symmetries`` 8
+    takes the network's median answer over the image's 8 symmetries (estimate_image)."""
     if not pathlib.Path(image).is_file():
         raise GoalError(f"--image {image} is not a file")
     with tempfile.TemporaryDirectory() as tmp:
         out = pathlib.Path(tmp, "goal.json")
         command = ["rosrun", "rope_learning_py", "estimate_image", "--checkpoint", checkpoint]
         command += ["--image", image, "--out", str(out), "--workspace-m", str(workspace_m)]
+        command += ["--symmetries", str(symmetries)]
         if refine:
             command.append("--refine")
         _run(command, f"estimate_image on {image}")
@@ -134,7 +146,21 @@ def main(argv: list[str] | None = None) -> int:
     source.add_argument("--seed", type=int, help="the rope /sim/reset lays for this seed")
     source.add_argument("--image", help="a goal image (any size; perception + refinement)")
     parser.add_argument("--checkpoint", default=None, help="perception checkpoint for --image")
-    parser.add_argument("--no-refine", action="store_true", help="--image: network only")
+    refine = parser.add_mutually_exclusive_group()
+    refine.add_argument(
+        "--refine", dest="refine", action="store_true", help="--image: add the image loss"
+    )
+    refine.add_argument(
+        "--no-refine", dest="refine", action="store_false", help="--image: network only (default)"
+    )
+    parser.set_defaults(refine=False)
+    parser.add_argument(
+        "--symmetries",
+        type=int,
+        choices=[1, 8],
+        default=8,
+        help="--image: the network's median over the image's 8 symmetries (8, default) or 1 pass",
+    )
     parser.add_argument("--save", help="also write the goal as JSON (points_m)")
     parser.add_argument("--duration", type=float, default=-1.0, help="seconds (-1: until Ctrl-C)")
     args = parser.parse_args(argv)
@@ -148,7 +174,11 @@ def main(argv: list[str] | None = None) -> int:
                 float(rospy.get_param("/workspace_m", 1.0)) if rosgraph.is_master_online() else 1.0
             )
             points = goal_from_image(
-                args.image, args.checkpoint or default_checkpoint(), not args.no_refine, workspace_m
+                args.image,
+                args.checkpoint or default_checkpoint(),
+                args.refine,
+                workspace_m,
+                args.symmetries,
             )
     except GoalError as error:
         print(f"set_goal: {error}", file=sys.stderr)

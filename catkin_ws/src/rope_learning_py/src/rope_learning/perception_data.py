@@ -107,6 +107,17 @@ def dihedral(
     return images, points
 
 
+def undo_dihedral(points: torch.Tensor, op: int) -> torch.Tensor:
+    """Normalised points (..., N, 2) found in an image transformed by ``dihedral(op)``, mapped
+    back to the untransformed image (the inverse of dihedral's point transform)."""
+    turns, flip = op % 4, op >= 4
+    if flip:
+        points = torch.stack([-points[..., 0], points[..., 1]], -1)
+    for _ in range((4 - turns) % 4):
+        points = torch.stack([points[..., 1], -points[..., 0]], -1)
+    return points
+
+
 def augment_batch(
     images: torch.Tensor, points: torch.Tensor, generator: torch.Generator
 ) -> tuple[torch.Tensor, torch.Tensor]:

@@ -35,8 +35,10 @@ from rope_learning.perception_data import (
     PerceptionData,
     appearance_batch,
     augment_batch,
+    dihedral,
     load_perception,
     split_by_file,
+    undo_dihedral,
 )
 from rope_learning.perception_model import (
     PerceptionNet,
@@ -107,6 +109,9 @@ def load_perception_model(path: str | pathlib.Path) -> tuple[PerceptionNet, dict
     return model.eval(), payload
 
 
+SYMMETRIES = (1, 8)
+
+
 @torch.no_grad()
 def predict(
     model: PerceptionNet,
@@ -114,9 +119,49 @@ def predict(
     batch_size: int = 64,
     coarse: torch.Tensor | None = None,
     passes: int = 1,
+    symmetries: int = 1,
 ) -> torch.Tensor:
     """65 points (N, 65, 2), normalised, for uint8 images (N, 224, 224, 3); ``passes`` as
-    :meth:`PerceptionNet.forward`."""
+    :meth:`PerceptionNet.forward`. ``symmetries`` 8: test-time augmentation, the network run on
+    each image under the 8 symmetries of the square (``coarse`` transformed alike), each answer
+    mapped back, and their point-wise median taken (``symmetric_median``); 8 times the work."""
+    if symmetries not in SYMMETRIES:
+        raise ValueError(f"symmetries is {symmetries}, expected one of {list(SYMMETRIES)}")
+    if symmetries == 1:
+        return _predict_once(model, images, batch_size, coarse, passes)
+    chains = []
+    for op in range(8):
+        seed = torch.zeros(len(images), 1, 2) if coarse is None else coarse
+        turned, seed = dihedral(images, seed, op)
+        out = _predict_once(
+            model, turned.contiguous(), batch_size, None if coarse is None else seed, passes
+        )
+        chains.append(undo_dihedral(out, op))
+    return symmetric_median(torch.stack(chains))
+
+
+def symmetric_median(chains: torch.Tensor) -> torch.Tensor:
+    """The point-wise median (the mean of the two middle values for an even count) of M chains
+    (M, N, 65, 2) of the same images, after turning each to the ordering that fits the median of
+    the chains turned like the first (a rope has no preferred end) -> (N, 65, 2), in the first
+    chain's ordering."""
+
+    def median(stack: torch.Tensor) -> torch.Tensor:
+        ordered = stack.sort(dim=0).values
+        m = len(stack)
+        return 0.5 * (ordered[(m - 1) // 2] + ordered[m // 2])
+
+    first = median(torch.stack([orient_like(chains[0], c) for c in chains]))
+    return median(torch.stack([orient_like(first, c) for c in chains]))
+
+
+def _predict_once(
+    model: PerceptionNet,
+    images: torch.Tensor,
+    batch_size: int,
+    coarse: torch.Tensor | None,
+    passes: int,
+) -> torch.Tensor:
     was_training = model.training
     model.eval()
     device = next(model.parameters()).device
