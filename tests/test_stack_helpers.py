@@ -21,6 +21,13 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def _default_sigint() -> None:
+    # A shell started with SIGINT ignored cannot trap it, and a command started with & from a
+    # non-interactive shell (nohup ... &, as a CI runner may start this suite) inherits it
+    # ignored: give the script the default disposition a terminal would.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start_script(body: str, run_dir: pathlib.Path, port: int) -> subprocess.Popen:
     script = f"""
 set -u
@@ -38,6 +45,7 @@ stack_init "{run_dir}"
         text=True,
         env=env,
         start_new_session=True,  # its own process group, as a terminal's Ctrl-C would see it
+        preexec_fn=_default_sigint,
     )
 
 
@@ -141,6 +149,7 @@ def test_uses_a_running_master_and_leaves_it_running(tmp_path):
         stderr=subprocess.DEVNULL,
         env=dict(os.environ, ROS_HOME=str(tmp_path / "ros_home")),
         start_new_session=True,
+        preexec_fn=_default_sigint,
     )
     try:
         deadline = time.monotonic() + 20
