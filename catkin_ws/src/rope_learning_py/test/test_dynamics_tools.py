@@ -2,6 +2,7 @@
 simulator (generate_dataset): files, cards, resume, JSON lines, and errors with a non-zero exit."""
 
 import json
+import math
 
 import pytest
 import torch
@@ -172,3 +173,5 @@ def test_bench_reports_network_and_simulator_side_by_side(trained):
     for batch in (1, 1000, 10000):
         assert m[f"ms_per_action_batch_{batch}"] > 0
     assert m["rollout_k990_t10_s"] > 0 and m["speedup_vs_simulator_batch_1000"] > 0
+    new, main = m["rollout_k990_t10_new_thread_s"], m["rollout_k990_t10_via_main_thread_s"]
+    assert new > 0 and main > 0 and math.isclose(m["new_thread_over_main_thread"], new / main)
