@@ -130,9 +130,9 @@ def predict(
     if symmetries == 1:
         return _predict_once(model, images, batch_size, coarse, passes)
     chains = []
+    points = torch.zeros(len(images), 1, 2) if coarse is None else coarse
     for op in range(8):
-        seed = torch.zeros(len(images), 1, 2) if coarse is None else coarse
-        turned, seed = dihedral(images, seed, op)
+        turned, seed = dihedral(images, points, op)
         out = _predict_once(
             model, turned.contiguous(), batch_size, None if coarse is None else seed, passes
         )
