@@ -9,7 +9,7 @@ import subprocess
 import sys
 import time
 
-from test_stack_helpers import _default_sigint, free_port, master_online
+from test_stack_helpers import _default_sigint, free_port, start_master
 
 PUBLISHER = """
 import numpy as np, rospy
@@ -44,13 +44,9 @@ def test_perception_node_exits_cleanly_on_sigint_with_frames_in_flight(tmp_path)
         ROS_HOME=str(tmp_path / "ros_home"),
         PYTHONUNBUFFERED="1",
     )
-    master = _start(["roscore", "-p", str(port)], env, stdout=subprocess.DEVNULL)
+    master = start_master(port, tmp_path / "ros_home")
     procs = []
     try:
-        deadline = time.monotonic() + 20
-        while not master_online(port):
-            assert time.monotonic() < deadline, "roscore did not come up"
-            time.sleep(0.1)
         log = tmp_path / "perception_node.log"
         with open(log, "w") as out:
             node = _start(

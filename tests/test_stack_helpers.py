@@ -141,21 +141,30 @@ stack_wait_service /no/such/service 1 || exit 3
     assert not master_online(port)
 
 
-def test_uses_a_running_master_and_leaves_it_running(tmp_path):
-    port = free_port()
+def start_master(port: int, ros_home: pathlib.Path) -> subprocess.Popen:
+    """A roscore on ``port`` in a process group of its own, once it answers (stop it with
+    SIGINT to its group)."""
     master = subprocess.Popen(
         ["roscore", "-p", str(port)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
-        env=dict(os.environ, ROS_HOME=str(tmp_path / "ros_home")),
+        env=dict(os.environ, ROS_HOME=str(ros_home)),
         start_new_session=True,
         preexec_fn=_default_sigint,
     )
+    deadline = time.monotonic() + 20
+    while not master_online(port):
+        if time.monotonic() > deadline:
+            os.killpg(master.pid, signal.SIGKILL)
+            pytest.fail("roscore did not come up within 20 s")
+        time.sleep(0.1)
+    return master
+
+
+def test_uses_a_running_master_and_leaves_it_running(tmp_path):
+    port = free_port()
+    master = start_master(port, tmp_path / "ros_home")
     try:
-        deadline = time.monotonic() + 20
-        while not master_online(port):
-            assert time.monotonic() < deadline, "roscore did not come up"
-            time.sleep(0.1)
         proc = start_script("stack_start_master 20\n", tmp_path, port)
         output, _ = proc.communicate(timeout=30)
         assert proc.returncode == 0, output
