@@ -12,7 +12,10 @@ from rope_learning.perception_data import augment_batch, dihedral, split_by_file
 from rope_learning.perception_inference import fit_image
 from rope_learning.perception_model import (
     PerceptionNet,
+    aux_loss,
     crop_regions,
+    dense_targets,
+    direction_agnostic_distance,
     direction_agnostic_sq,
     image_to_region,
     levels_loss,
@@ -188,6 +191,50 @@ def test_coarse_loss_weight_is_a_weighted_mean_of_the_levels():
     assert math.isclose(float(levels_loss(levels, truth)), np.mean(each), rel_tol=1e-6)
     weighted = float(levels_loss(levels, truth, coarse_weight=4.0))
     assert math.isclose(weighted, (4 * each[0] + sum(each[1:])) / 7, rel_tol=1e-6)
+
+
+def test_distance_loss_is_symmetric_and_the_mean_point_distance():
+    g = torch.Generator().manual_seed(3)
+    truth = torch.rand(3, 65, 2, generator=g)
+    predicted = truth + 0.05 * torch.randn(3, 65, 2, generator=g)
+    a = direction_agnostic_distance(predicted, truth)
+    torch.testing.assert_close(a, direction_agnostic_distance(predicted, truth.flip(1)))
+    # Every point moved by (0.03, 0.04): a distance of 0.05 each.
+    moved = direction_agnostic_distance(truth + torch.tensor([0.03, 0.04]), truth)
+    torch.testing.assert_close(moved, torch.full((3,), 0.05), rtol=1e-5, atol=1e-6)
+    levels = [subsample(predicted, n) for n in (9, 17, 33, 65)]
+    torch.testing.assert_close(
+        levels_loss(levels, truth, point_loss="distance"),
+        levels_loss(levels, truth.flip(1), point_loss="distance"),
+    )
+    exact = truth.clone().requires_grad_()
+    levels_loss([exact], truth, point_loss="distance").backward()
+    assert torch.isfinite(exact.grad).all()
+    with pytest.raises(ValueError, match="point_loss is 'huber'"):
+        levels_loss(levels, truth, point_loss="huber")
+
+
+def test_dense_targets_of_a_straight_rope():
+    # A rope along y = 0.05 from x = -0.8 to 0.8 on a 20 x 20 grid (cells 0.1 wide, centres at
+    # -0.95, -0.85, ...): only row 10 (centre y = 0.05) is within half a cell side.
+    x = torch.linspace(-0.8, 0.8, 65)
+    rope = torch.stack([x, torch.full_like(x, 0.05)], -1)[None]
+    inside, place = dense_targets(rope, 20, 20)
+    assert inside.shape == (1, 20, 20)
+    assert inside[0].nonzero()[:, 0].unique().tolist() == [10]
+    assert inside[0, 10].nonzero()[:, 0].tolist() == list(range(2, 18))
+    # Cell centre x = 0.05 is 0.05 / 0.8 of the half length from the middle.
+    assert float(place[0, 10, 10]) == pytest.approx(0.05 / 0.8, abs=1e-5)
+    assert float(place[0, 10, 17]) == pytest.approx(0.75 / 0.8, abs=1e-5)
+    flipped_inside, flipped_place = dense_targets(rope.flip(1), 20, 20)
+    assert torch.equal(flipped_inside, inside)
+    torch.testing.assert_close(flipped_place, place, atol=1e-5, rtol=0)
+    # Maps that say exactly that (large logits, the place's logit) have a loss near zero; the
+    # loss falls towards them from zero maps.
+    logit = torch.logit(place.clamp(1e-4, 1 - 1e-4))
+    exact = torch.stack([20.0 * (2 * inside.float() - 1), logit], 1)
+    assert float(aux_loss(exact, rope)) < 1e-3
+    assert float(aux_loss(torch.zeros_like(exact), rope)) > 0.5
 
 
 @pytest.mark.parametrize("kind", ["coarse_to_fine", "direct"])

@@ -92,6 +92,38 @@ def test_channels_last_training_gives_the_same_run(dataset, tmp_path):
         assert metrics[True][key] == pytest.approx(metrics[False][key], rel=1e-3), key
 
 
+def test_distance_loss_and_aux_head_train_and_bad_values_are_refused(dataset, tmp_path):
+    """A tiny run with the distance loss and the auxiliary head: finite losses, a checkpoint
+    that loads; point_loss of another name and aux_weight without aux_head are refused."""
+    from rope_learning.perception_model import perception_config  # noqa: PLC0415
+    from rope_learning.perception_training import (  # noqa: PLC0415
+        PerceptionTrainOptions,
+        load_perception_model,
+        train_perception,
+    )
+
+    tiny = {"widths": [4, 4, 8, 8, 8], "coarse_hidden": [32], "refine_hidden": [16]}
+    config = perception_config("coarse_to_fine", "cpu", aux_head=True, **tiny)
+    options = PerceptionTrainOptions(epochs=1, batch_size=8, point_loss="distance", aux_weight=1.0)
+    out = tmp_path / "aux.pt"
+    metrics = train_perception(config, options, dataset, out, progress=False, log=str)
+    assert np.isfinite(metrics["train_loss"]) and metrics["train_loss"] > 0
+    model, _ = load_perception_model(out)
+    assert model.aux_head is not None
+    with pytest.raises(ValueError, match="point_loss is 'cubic'"):
+        train_perception(
+            config,
+            PerceptionTrainOptions(epochs=1, point_loss="cubic"),
+            dataset,
+            tmp_path / "bad.pt",
+            progress=False,
+            log=str,
+        )
+    plain = perception_config("coarse_to_fine", "cpu", **tiny)
+    with pytest.raises(ValueError, match="aux_weight is 1.0, but the model has no aux_head"):
+        train_perception(plain, options, dataset, tmp_path / "bad.pt", progress=False, log=str)
+
+
 def test_training_writes_checkpoint_curves_and_card_and_resumes(trained, dataset):
     out, config, result = trained
     assert out.with_suffix(".png").stat().st_size > 1000

@@ -65,6 +65,10 @@ COMMON = {
     # The side of the grid block 5 is max-pooled to for the coarse (or direct) head: 7 as VGG16,
     # at most block 5's own side (14 for the paper preset at 224 x 224, 7 for the cpu preset).
     "head_pool": CROP,
+    # A 1 x 1 convolution on block 3 predicting, per cell, whether the rope passes through it and
+    # where along the rope (training only: aux_loss, training option aux_weight); unused at
+    # inference.
+    "aux_head": False,
 }
 
 
@@ -278,6 +282,7 @@ class PerceptionNet(nn.Module):
             for head in self.refine_heads:  # start as the midpoint subdivision of the segment
                 nn.init.zeros_(head[-1].weight)
                 nn.init.zeros_(head[-1].bias)
+        self.aux_head = nn.Conv2d(widths[2], 2, 1) if config.get("aux_head") else None
         if config.get("freeze_backbone"):
             for p in self.backbone.parameters():
                 p.requires_grad_(False)
@@ -340,6 +345,39 @@ class PerceptionNet(nn.Module):
         return points
 
 
+def dense_targets(points: torch.Tensor, height: int, width: int) -> tuple[torch.Tensor, ...]:
+    """For a grid of ``height`` x ``width`` cells over the image and chains (B, N, 2): whether
+    the chain passes within half a cell side of each cell's centre (B, H, W) and, for the nearest
+    point of the chain, its place along the rope folded at the middle, |2 s - 1| with s in [0, 1]
+    the arc parameter by segment count (0 at the middle, 1 at either end: the same for both
+    orderings)."""
+    batch, n, _ = points.shape
+    xs = (torch.arange(width, dtype=points.dtype, device=points.device) * 2 + 1) / width - 1
+    ys = (torch.arange(height, dtype=points.dtype, device=points.device) * 2 + 1) / height - 1
+    cells = torch.stack(torch.meshgrid(ys, xs, indexing="ij")[::-1], -1).reshape(1, -1, 1, 2)
+    start, along = points[:, None, :-1], (points[:, 1:] - points[:, :-1])[:, None]
+    t = ((cells - start) * along).sum(-1) / (along**2).sum(-1).clamp_min(1e-12)
+    t = t.clamp(0.0, 1.0)
+    d2 = ((start + t[..., None] * along - cells) ** 2).sum(-1)  # (B, cells, segments)
+    nearest_d2, segment = d2.min(-1)
+    s = (segment + t.gather(-1, segment[..., None])[..., 0]) / (n - 1)
+    half_side = min(1.0 / height, 1.0 / width)
+    inside = (nearest_d2 < half_side**2).reshape(batch, height, width)
+    return inside, (2 * s - 1).abs().reshape(batch, height, width)
+
+
+def aux_loss(maps: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    """The auxiliary head's loss for its maps (B, 2, H, W) and the true chains (B, N, 2): binary
+    cross-entropy of channel 0 against the rope's cells, plus the mean absolute error of
+    sigmoid(channel 1) against the folded place along the rope on those cells."""
+    with torch.no_grad():
+        inside, place = dense_targets(points, maps.shape[-2], maps.shape[-1])
+    inside_f = inside.to(maps.dtype)
+    mask_loss = F.binary_cross_entropy_with_logits(maps[:, 0], inside_f)
+    place_error = (torch.sigmoid(maps[:, 1]) - place).abs() * inside_f
+    return mask_loss + place_error.sum() / inside_f.sum().clamp_min(1.0)
+
+
 def subsample(points: torch.Tensor, count: int) -> torch.Tensor:
     """Every k-th point of a chain (B, 65, 2) so that ``count`` points remain (9, 17, 33, 65)."""
     step = (points.shape[1] - 1) // (count - 1)
@@ -355,6 +393,20 @@ def direction_agnostic_sq(predicted: torch.Tensor, target: torch.Tensor) -> torc
     return torch.minimum(forward, backward)
 
 
+def direction_agnostic_distance(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Per sample, the mean point distance (not squared) under the better of the two orderings
+    (B,); the square root is taken of the squared distance plus 1e-12 so that a point on its
+    target has a finite gradient."""
+
+    def mean_distance(other: torch.Tensor) -> torch.Tensor:
+        return (((predicted - other) ** 2).sum(-1) + 1e-12).sqrt().mean(-1)
+
+    return torch.minimum(mean_distance(target), mean_distance(target.flip(1)))
+
+
+POINT_LOSSES = {"squared": direction_agnostic_sq, "distance": direction_agnostic_distance}
+
+
 def orient_like(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """``target`` in the ordering that fits ``predicted`` better (B, N, 2)."""
     forward = ((predicted - target) ** 2).sum(-1).mean(-1)
@@ -363,14 +415,21 @@ def orient_like(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 
 
 def levels_loss(
-    levels: list[torch.Tensor], target: torch.Tensor, coarse_weight: float = 1.0
+    levels: list[torch.Tensor],
+    target: torch.Tensor,
+    coarse_weight: float = 1.0,
+    point_loss: str = "squared",
 ) -> torch.Tensor:
-    """Mean over levels and samples of the direction-agnostic mean squared point error; with
-    ``coarse_weight`` the first level counts that many times a finer one (a weighted mean)."""
+    """Mean over levels and samples of the direction-agnostic mean squared point error (or, with
+    ``point_loss="distance"``, mean point distance); with ``coarse_weight`` the first level counts
+    that many times a finer one (a weighted mean)."""
+    if point_loss not in POINT_LOSSES:
+        raise ValueError(f"point_loss is {point_loss!r}, expected one of {sorted(POINT_LOSSES)}")
+    per_sample = POINT_LOSSES[point_loss]
     total, weights = 0.0, 0.0
     for i, points in enumerate(levels):
         weight = coarse_weight if i == 0 else 1.0
-        sq = direction_agnostic_sq(points, subsample(target, points.shape[1])).mean()
+        sq = per_sample(points, subsample(target, points.shape[1])).mean()
         total, weights = total + weight * sq, weights + weight
     return total / weights
 
@@ -438,9 +497,12 @@ def count_parameters(model: nn.Module) -> int:
 
 __all__ = [
     "KINDS",
+    "aux_loss",
+    "dense_targets",
     "PRESETS",
     "PerceptionNet",
     "crop_regions",
+    "direction_agnostic_distance",
     "direction_agnostic_sq",
     "image_to_region",
     "levels_loss",

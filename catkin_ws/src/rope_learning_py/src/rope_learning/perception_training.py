@@ -41,7 +41,9 @@ from rope_learning.perception_data import (
     undo_dihedral,
 )
 from rope_learning.perception_model import (
+    POINT_LOSSES,
     PerceptionNet,
+    aux_loss,
     levels_loss,
     load_backbone_weights,
     normalize_images,
@@ -74,6 +76,11 @@ class PerceptionTrainOptions:
     refine_teacher_weight: float = 1.0
     # The coarse level's weight in the loss against 1 for each finer level (levels_loss).
     coarse_loss_weight: float = 1.0
+    # Per point: "squared" (the squared distance, whose mean is the metric's square) or
+    # "distance" (the distance itself, which pulls a hedged point less than a far one).
+    point_loss: str = "squared"
+    # The weight of the auxiliary head's dense loss (aux_loss; needs the model key aux_head).
+    aux_weight: float = 0.0
     seed: int = 0
     threads: int = 0  # 0: torch's default
     # Weights and batches in torch.channels_last: the same results, 1.36 times faster steps on
@@ -271,6 +278,15 @@ def train_perception(
     A checkpoint at ``out_path`` of the same config and options is resumed after its last epoch;
     one of another config or options is an error."""
     out_path = pathlib.Path(out_path)
+    if options.point_loss not in POINT_LOSSES:
+        raise ValueError(
+            f"training option point_loss is {options.point_loss!r}, expected one of "
+            f"{sorted(POINT_LOSSES)}"
+        )
+    if options.aux_weight > 0 and not model_config.get("aux_head"):
+        raise ValueError(
+            f"training option aux_weight is {options.aux_weight}, but the model has no aux_head"
+        )
     if options.threads > 0:
         torch.set_num_threads(options.threads)
     torch.manual_seed(options.seed)
@@ -354,13 +370,20 @@ def train_perception(
             features, pooled = model.backbone(batch)
             points = points.to(dev)
             loss = levels_loss(
-                model.levels_from_features(features, pooled), points, options.coarse_loss_weight
+                model.levels_from_features(features, pooled),
+                points,
+                options.coarse_loss_weight,
+                options.point_loss,
             )
             if options.refine_teacher_sigma_m > 0 and model.kind == "coarse_to_fine":
                 sigma = options.refine_teacher_sigma_m * 2.0 / workspace  # normalised units
                 start = perturbed_coarse(points.cpu(), sigma, generator).to(dev)
                 taught = model.levels_from_features(features, pooled, start)[1:]
-                loss = loss + options.refine_teacher_weight * levels_loss(taught, points)
+                loss = loss + options.refine_teacher_weight * levels_loss(
+                    taught, points, point_loss=options.point_loss
+                )
+            if options.aux_weight > 0:
+                loss = loss + options.aux_weight * aux_loss(model.aux_head(features[2]), points)
             if not torch.isfinite(loss):
                 raise FloatingPointError(f"training loss is {loss.item()} at epoch {epoch + 1}")
             optimizer.zero_grad(set_to_none=True)
