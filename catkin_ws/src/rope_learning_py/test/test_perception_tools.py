@@ -340,7 +340,8 @@ def test_estimate_image_on_a_non_square_image(trained, tmp_path):
     assert missing.returncode == 1 and "cannot be read" in missing.stderr
 
 
-def test_bench_prints_one_json_line():
+def test_bench_prints_one_json_line(trained, tmp_path):
+    checkpoint = str(trained[0])
     result = rosrun(
         "rope_learning_py",
         "bench_perception",
@@ -348,19 +349,27 @@ def test_bench_prints_one_json_line():
         "cpu",
         "--batches",
         "1,2",
+        "--checkpoint",
+        checkpoint,
         "--min-seconds",
         0,
         "--json",
     )
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout.strip())
-    cases = {(c["kind"], c["batch"]): c["ms_per_frame"] for c in summary["cases"]}
+    cases = {
+        (c.get("checkpoint"), c["kind"], c["batch"]): c["ms_per_frame"] for c in summary["cases"]
+    }
     assert set(cases) == {
-        ("coarse_to_fine", 1),
-        ("coarse_to_fine", 2),
-        ("direct", 1),
-        ("direct", 2),
+        (None, "coarse_to_fine", 1),
+        (None, "coarse_to_fine", 2),
+        (None, "direct", 1),
+        (None, "direct", 2),
+        (checkpoint, "coarse_to_fine", 1),
+        (checkpoint, "coarse_to_fine", 2),
     }
     assert all(ms > 0 for ms in cases.values())
     bad = rosrun("rope_learning_py", "bench_perception", "--presets", "gpu")
     assert bad.returncode == 2 and "'gpu'" in bad.stderr
+    missing = rosrun("rope_learning_py", "bench_perception", "--checkpoint", tmp_path / "no.pt")
+    assert missing.returncode == 2 and "no.pt" in missing.stderr
