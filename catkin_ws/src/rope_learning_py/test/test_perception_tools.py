@@ -373,3 +373,26 @@ def test_bench_prints_one_json_line(trained, tmp_path):
     assert bad.returncode == 2 and "'gpu'" in bad.stderr
     missing = rosrun("rope_learning_py", "bench_perception", "--checkpoint", tmp_path / "no.pt")
     assert missing.returncode == 2 and "no.pt" in missing.stderr
+
+
+def test_bench_times_training_steps_of_configs_side_by_side(tmp_path):
+    small = tmp_path / "small.yaml"
+    small.write_text(TINY_CONFIG)
+    halved = tmp_path / "halved.yaml"
+    halved.write_text(
+        TINY_CONFIG.replace("batch_size: 8", "batch_size: 4\n  aux_weight: 0.05").replace(
+            "preset: cpu", "preset: cpu\n  aux_head: true"
+        )
+    )
+    args = ["--train-config", small, "--train-config", halved, "--steps", 1, "--rounds", 2]
+    result = rosrun("rope_learning_py", "bench_perception", *args, "--json")
+    assert result.returncode == 0, result.stderr
+    first, second = json.loads(result.stdout.strip())["training"]
+    assert (first["batch"], second["batch"]) == (8, 4)
+    assert first["ratio_to_first"] == 1.0 and second["ratio_to_first"] > 0
+    assert len(first["rounds_s_per_step"]) == 2 and min(first["rounds_s_per_step"]) > 0
+    assert second["ms_per_image"] == pytest.approx(1000 * second["s_per_step"] / 4)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("training:\n  batch_size: 4\n  colour: red\n")
+    refused = rosrun("rope_learning_py", "bench_perception", "--train-config", bad)
+    assert refused.returncode == 2 and "colour" in refused.stderr

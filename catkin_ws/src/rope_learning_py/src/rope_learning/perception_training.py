@@ -261,6 +261,53 @@ def plot_history(history: list[dict[str, float]], path: pathlib.Path, title: str
     plt.close(fig)
 
 
+def training_step(
+    model: PerceptionNet,
+    optimizer: torch.optim.Optimizer,
+    parameters: list[torch.nn.Parameter],
+    images: torch.Tensor,
+    points: torch.Tensor,
+    options: PerceptionTrainOptions,
+    generator: torch.Generator,
+    workspace_m: float,
+) -> float:
+    """One optimizer step on a batch (uint8 images (B, H, W, 3), points (B, 65, 2)) with the
+    options' augmentations and losses; returns the loss (not finite: no step taken)."""
+    dev = next(model.parameters()).device
+    if options.augment:
+        images, points = augment_batch(images, points, generator)
+    if options.appearance:
+        images = appearance_batch(images, generator)
+    batch = normalize_images(images.to(dev))
+    if options.channels_last:
+        batch = batch.contiguous(memory_format=torch.channels_last)
+    features, pooled = model.backbone(batch)
+    points = points.to(dev)
+    loss = levels_loss(
+        model.levels_from_features(features, pooled),
+        points,
+        options.coarse_loss_weight,
+        options.point_loss,
+    )
+    if options.refine_teacher_sigma_m > 0 and model.kind == "coarse_to_fine":
+        sigma = options.refine_teacher_sigma_m * 2.0 / workspace_m  # normalised units
+        start = perturbed_coarse(points.cpu(), sigma, generator).to(dev)
+        taught = model.levels_from_features(features, pooled, start)[1:]
+        loss = loss + options.refine_teacher_weight * levels_loss(
+            taught, points, point_loss=options.point_loss
+        )
+    if options.aux_weight > 0:
+        loss = loss + options.aux_weight * aux_loss(model.aux_head(features[2]), points)
+    if not torch.isfinite(loss):
+        return float(loss.item())
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    if options.grad_clip > 0:
+        torch.nn.utils.clip_grad_norm_(parameters, options.grad_clip)
+    optimizer.step()
+    return float(loss.item())
+
+
 def train_perception(
     model_config: dict[str, Any],
     options: PerceptionTrainOptions,
@@ -359,39 +406,19 @@ def train_perception(
                     (epoch * steps_per_epoch + step) / total_steps,
                 )
             chosen = order[step * options.batch_size : (step + 1) * options.batch_size]
-            images, points = train.images[chosen], train.points[chosen]
-            if options.augment:
-                images, points = augment_batch(images, points, generator)
-            if options.appearance:
-                images = appearance_batch(images, generator)
-            batch = normalize_images(images.to(dev))
-            if options.channels_last:
-                batch = batch.contiguous(memory_format=torch.channels_last)
-            features, pooled = model.backbone(batch)
-            points = points.to(dev)
-            loss = levels_loss(
-                model.levels_from_features(features, pooled),
-                points,
-                options.coarse_loss_weight,
-                options.point_loss,
+            loss = training_step(
+                model,
+                optimizer,
+                parameters,
+                train.images[chosen],
+                train.points[chosen],
+                options,
+                generator,
+                workspace,
             )
-            if options.refine_teacher_sigma_m > 0 and model.kind == "coarse_to_fine":
-                sigma = options.refine_teacher_sigma_m * 2.0 / workspace  # normalised units
-                start = perturbed_coarse(points.cpu(), sigma, generator).to(dev)
-                taught = model.levels_from_features(features, pooled, start)[1:]
-                loss = loss + options.refine_teacher_weight * levels_loss(
-                    taught, points, point_loss=options.point_loss
-                )
-            if options.aux_weight > 0:
-                loss = loss + options.aux_weight * aux_loss(model.aux_head(features[2]), points)
-            if not torch.isfinite(loss):
-                raise FloatingPointError(f"training loss is {loss.item()} at epoch {epoch + 1}")
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            if options.grad_clip > 0:
-                torch.nn.utils.clip_grad_norm_(parameters, options.grad_clip)
-            optimizer.step()
-            losses.append(loss.item())
+            if not math.isfinite(loss):
+                raise FloatingPointError(f"training loss is {loss} at epoch {epoch + 1}")
+            losses.append(loss)
             if step % 20 == 0:
                 bar.set_postfix(loss=f"{np.mean(losses[-20:]):.5f}")
         calibration = train.images[order[: 50 * options.batch_size]]
@@ -456,4 +483,5 @@ __all__ = [
     "predict",
     "recalibrate_batch_norm",
     "train_perception",
+    "training_step",
 ]
