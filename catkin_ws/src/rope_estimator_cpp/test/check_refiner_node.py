@@ -39,8 +39,8 @@ class RefinerNodeTest(unittest.TestCase):
         self.assertTrue(
             rospy.ServiceProxy("/sim/reset", ResetRope)(state=numpy_to_rope_state(rope)).success
         )
-        truth = rope_state_to_numpy(self.topics.fresh("truth"))
-        image = self.topics.fresh("image")
+        truth_msg, image = self.topics.frame_after_reset(rope)
+        truth = rope_state_to_numpy(truth_msg)
         coarse = truth + np.array([0.012, -0.009])  # 1.5 cm off
         msg = numpy_to_rope_state(coarse, image.header.stamp)
         self.coarse.publish(msg)

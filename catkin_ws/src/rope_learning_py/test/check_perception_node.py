@@ -41,20 +41,9 @@ class PerceptionNodeTest(unittest.TestCase):
         self.assertTrue(
             rospy.ServiceProxy("/sim/reset", ResetRope)(state=numpy_to_rope_state(rope)).success
         )
-        # A state of the reset rope (one published before the reset may still come in first),
-        # then an image of that frame or a later one: sim_node publishes a frame's state before
-        # it renders the frame's image, and an image from before the reset, still on its way,
-        # can come in after the state of a later frame (it did in CI: 0.27 m off the truth).
-        deadline = time.monotonic() + 60.0
-        truth_msg = self.topics.fresh("truth")
-        while direction_agnostic_dev(rope_state_to_numpy(truth_msg), rope) > 0.03:
-            self.assertLess(time.monotonic(), deadline, "the rope never took the reset state")
-            truth_msg = self.topics.fresh("truth")
+        truth_msg, image = self.topics.frame_after_reset(rope)
         truth = rope_state_to_numpy(truth_msg)
-        image = self.topics.fresh("image")
-        while image.header.stamp < truth_msg.header.stamp:
-            self.assertLess(time.monotonic(), deadline, "no image of a frame after the reset")
-            image = self.topics.fresh("image")
+        deadline = time.monotonic() + 60.0
         # The estimate of that image or a later one: the node may still be working through a
         # frame from before the reset (its estimate carries that frame's stamp).
         coarse = self.topics.fresh("coarse")

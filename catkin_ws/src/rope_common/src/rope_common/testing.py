@@ -8,8 +8,11 @@ import subprocess
 import threading
 import time
 
+import numpy as np
 import rospy
 from rosgraph_msgs.msg import Log
+
+from rope_common.conversions import rope_state_to_numpy
 
 
 def wait_for(condition, what: str, timeout_s: float) -> None:
@@ -52,6 +55,43 @@ class LatestMessages:
             if time.monotonic() > deadline:
                 raise AssertionError(f"nothing for '{key}' within {timeout_s} s")
             time.sleep(0.02)
+
+    def frame_after_reset(
+        self,
+        rope,
+        truth_key: str = "truth",
+        image_key: str = "image",
+        tolerance_m: float = 0.03,
+        timeout_s: float = 60.0,
+    ):
+        """After a reset of the simulated rope to ``rope`` (65 x 2, metres): the first true state
+        within ``tolerance_m`` of it (average point distance, either ordering) and then the first
+        image stamped at or after that state. A state published before the reset may still come
+        in after it, and sim_node publishes a frame's state before it renders the frame's image,
+        so an image from before the reset can come in after a later frame's state."""
+        rope = np.asarray(rope, dtype=float)
+        deadline = time.monotonic() + timeout_s
+
+        def off(msg) -> float:
+            points = rope_state_to_numpy(msg)
+            return min(
+                np.linalg.norm(points - rope, axis=1).mean(),
+                np.linalg.norm(points - rope[::-1], axis=1).mean(),
+            )
+
+        truth = self.fresh(truth_key, timeout_s)
+        while off(truth) > tolerance_m:
+            if time.monotonic() > deadline:
+                raise AssertionError(
+                    f"'{truth_key}' is {off(truth):.3f} m from the reset rope after {timeout_s} s"
+                )
+            truth = self.fresh(truth_key, timeout_s)
+        image = self.fresh(image_key, timeout_s)
+        while image.header.stamp < truth.header.stamp:
+            if time.monotonic() > deadline:
+                raise AssertionError(f"no '{image_key}' of a frame after the reset")
+            image = self.fresh(image_key, timeout_s)
+        return truth, image
 
 
 class ErrorReports:
