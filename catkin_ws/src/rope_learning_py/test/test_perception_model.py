@@ -11,6 +11,7 @@ from rope_learning.checkpoints import CheckpointError, save_checkpoint
 from rope_learning.perception_data import augment_batch, dihedral, split_by_file, undo_dihedral
 from rope_learning.perception_inference import fit_image
 from rope_learning.perception_model import (
+    POINT_LOSSES,
     PerceptionNet,
     aux_loss,
     crop_regions,
@@ -165,16 +166,22 @@ def test_perturbed_coarse_moves_the_true_chain_by_the_asked_error():
     torch.testing.assert_close(moved, again, atol=0, rtol=0)
 
 
-def test_direction_agnostic_loss_is_symmetric_and_zero_for_either_ordering():
+# The distance loss's 1e-12 under the square root leaves 1e-6 on a point on its target.
+@pytest.mark.parametrize(("point_loss", "zero"), [("squared", 0.0), ("distance", 1e-6)])
+def test_direction_agnostic_loss_is_symmetric_and_zero_for_either_ordering(point_loss, zero):
+    per_sample = POINT_LOSSES[point_loss]
     g = torch.Generator().manual_seed(1)
     truth = torch.rand(3, 65, 2, generator=g)
     predicted = truth + 0.01 * torch.randn(3, 65, 2, generator=g)
-    a = direction_agnostic_sq(predicted, truth)
-    torch.testing.assert_close(a, direction_agnostic_sq(predicted, truth.flip(1)))
-    torch.testing.assert_close(a, direction_agnostic_sq(predicted.flip(1), truth))
-    assert float(direction_agnostic_sq(truth.flip(1), truth).max()) == 0.0
+    a = per_sample(predicted, truth)
+    torch.testing.assert_close(a, per_sample(predicted, truth.flip(1)))
+    torch.testing.assert_close(a, per_sample(predicted.flip(1), truth))
+    assert float(per_sample(truth.flip(1), truth).max()) <= zero
     levels = [subsample(predicted, n) for n in (9, 17, 33, 65)]
-    torch.testing.assert_close(levels_loss(levels, truth), levels_loss(levels, truth.flip(1)))
+    torch.testing.assert_close(
+        levels_loss(levels, truth, point_loss=point_loss),
+        levels_loss(levels, truth.flip(1), point_loss=point_loss),
+    )
     m1 = perception_metrics(truth.flip(1), truth, 1.0)
     assert m1["rms_m"] == 0.0 and m1["max_dev_m"] == 0.0
     # A known error: every point 1 cm off in a 1 m workspace (0.02 normalised units).
@@ -193,20 +200,13 @@ def test_coarse_loss_weight_is_a_weighted_mean_of_the_levels():
     assert math.isclose(weighted, (4 * each[0] + sum(each[1:])) / 7, rel_tol=1e-6)
 
 
-def test_distance_loss_is_symmetric_and_the_mean_point_distance():
+def test_distance_loss_is_the_mean_point_distance():
     g = torch.Generator().manual_seed(3)
     truth = torch.rand(3, 65, 2, generator=g)
-    predicted = truth + 0.05 * torch.randn(3, 65, 2, generator=g)
-    a = direction_agnostic_distance(predicted, truth)
-    torch.testing.assert_close(a, direction_agnostic_distance(predicted, truth.flip(1)))
     # Every point moved by (0.03, 0.04): a distance of 0.05 each.
     moved = direction_agnostic_distance(truth + torch.tensor([0.03, 0.04]), truth)
     torch.testing.assert_close(moved, torch.full((3,), 0.05), rtol=1e-5, atol=1e-6)
-    levels = [subsample(predicted, n) for n in (9, 17, 33, 65)]
-    torch.testing.assert_close(
-        levels_loss(levels, truth, point_loss="distance"),
-        levels_loss(levels, truth.flip(1), point_loss="distance"),
-    )
+    levels = [subsample(truth, n) for n in (9, 17, 33, 65)]
     exact = truth.clone().requires_grad_()
     levels_loss([exact], truth, point_loss="distance").backward()
     assert torch.isfinite(exact.grad).all()

@@ -497,6 +497,7 @@ def count_parameters(model: nn.Module) -> int:
 
 __all__ = [
     "KINDS",
+    "POINT_LOSSES",
     "aux_loss",
     "dense_targets",
     "PRESETS",
