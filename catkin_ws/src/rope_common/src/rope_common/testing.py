@@ -13,6 +13,7 @@ import rospy
 from rosgraph_msgs.msg import Log
 
 from rope_common.conversions import rope_state_to_numpy
+from rope_common.trials import deviation
 
 
 def wait_for(condition, what: str, timeout_s: float) -> None:
@@ -73,11 +74,7 @@ class LatestMessages:
         deadline = time.monotonic() + timeout_s
 
         def off(msg) -> float:
-            points = rope_state_to_numpy(msg)
-            return min(
-                np.linalg.norm(points - rope, axis=1).mean(),
-                np.linalg.norm(points - rope[::-1], axis=1).mean(),
-            )
+            return deviation(rope_state_to_numpy(msg), rope)
 
         truth = self.fresh(truth_key, timeout_s)
         while off(truth) > tolerance_m:

@@ -352,9 +352,8 @@ def dense_targets(points: torch.Tensor, height: int, width: int) -> tuple[torch.
     the arc parameter by segment count (0 at the middle, 1 at either end: the same for both
     orderings)."""
     batch, n, _ = points.shape
-    xs = (torch.arange(width, dtype=points.dtype, device=points.device) * 2 + 1) / width - 1
-    ys = (torch.arange(height, dtype=points.dtype, device=points.device) * 2 + 1) / height - 1
-    cells = torch.stack(torch.meshgrid(ys, xs, indexing="ij")[::-1], -1).reshape(1, -1, 1, 2)
+    grid = torch.empty(1, 1, height, width, dtype=points.dtype, device=points.device)
+    cells = _coordinates(grid)[0].permute(1, 2, 0).reshape(1, -1, 1, 2)
     start, along = points[:, None, :-1], (points[:, 1:] - points[:, :-1])[:, None]
     t = ((cells - start) * along).sum(-1) / (along**2).sum(-1).clamp_min(1e-12)
     t = t.clamp(0.0, 1.0)
