@@ -16,6 +16,9 @@ done
 rosrun rope_learning_py train_perception --config "$cfg/perception_cpu_teacher.yaml" \
   --data data/perception.h5 --init-checkpoint runs/perception/perception_cpu.pt \
   --out runs/perception/perception_cpu_teacher.pt --threads 2
+# The second round of pilots' settings for 18 epochs (measured, not shipped).
+rosrun rope_learning_py train_perception --config "$cfg/perception_cpu_aux.yaml" \
+  --data data/perception.h5 --out runs/perception/perception_cpu_aux.pt --threads 2
 for model in perception_cpu perception_direct_cpu; do
   rosrun rope_learning_py export_checkpoint --kind perception "runs/perception/$model.pt" "models/$model.pt"
   cp "runs/perception/$model.json" "runs/perception/$model.png" models/
@@ -36,4 +39,14 @@ for passes in 1 2 3; do
   rosrun rope_learning_py eval_perception --checkpoint runs/perception/perception_cpu_teacher.pt \
     --data data/perception_test.h5 --refine-passes "$passes" --json
 done | tee runs/perception/teacher/eval_passes.jsonl
+mkdir -p runs/perception/aux_eval
+for symmetries in 1 8; do
+  rosrun rope_learning_py eval_perception --checkpoint runs/perception/perception_cpu_aux.pt \
+    --data data/perception_test.h5 --symmetries "$symmetries" --json
+done | tee runs/perception/aux_eval/test.jsonl
+rosrun rope_learning_py eval_perception --checkpoint runs/perception/perception_cpu_aux.pt \
+  --data data/perception_00000.h5 --json | tee runs/perception/aux_eval/train.json
+rosrun rope_learning_py bench_perception --threads 1 --presets cpu --batches 1 --min-seconds 6 \
+  --checkpoint runs/perception/perception_cpu_aux.pt --checkpoint models/perception_cpu.pt \
+  | tee runs/perception/aux_eval/bench.txt
 rosrun rope_learning_py bench_perception --json | tee runs/perception/bench.json
