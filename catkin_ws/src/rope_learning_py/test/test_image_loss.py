@@ -93,6 +93,34 @@ def test_batch_of_images_is_the_images_one_by_one(case):
     assert batch[1].item() == pytest.approx(image_loss(flipped, other).item(), rel=1e-12)
 
 
+def test_grouped_evaluation_equals_one_batch_in_value_gradient_and_colour_models(case):
+    """A zigzag chain with long segments beside ordinary ones: evaluated in groups (each image
+    alone under a budget of 1) the losses, gradients and fitted colour models are those of the
+    whole batch at once."""
+    images, points = case
+    zigzag = points.clone()
+    zigzag[0, 1::2, 1] = 60.0
+    zigzag[0, ::2, 1] = 3.0
+    batch_images = torch.cat([images, torch.flip(images, dims=[2]), images])
+    batch_points = torch.cat([points, points.flip(1), zigzag])
+    results = []
+    for budget in (10**12, 1):
+        p = batch_points.clone().requires_grad_(True)
+        loss = image_loss(batch_images, p, ImageLossOptions(clip_occlusion=False), None, budget)
+        (loss * torch.tensor([1.0, 2.0, 3.0], dtype=loss.dtype)).sum().backward()
+        results.append((loss.detach(), p.grad, last_models()))
+    (whole, grad_whole, models_whole), (grouped, grad_grouped, models_grouped) = results
+    np.testing.assert_allclose(grouped.numpy(), whole.numpy(), rtol=1e-12)
+    np.testing.assert_allclose(grad_grouped.numpy(), grad_whole.numpy(), rtol=1e-9, atol=1e-12)
+    for k in range(2):
+        for j in range(3):
+            np.testing.assert_allclose(models_grouped[k][j].numpy(), models_whole[k][j].numpy())
+    held = image_loss(batch_images, batch_points, None, models_whole, 1)
+    np.testing.assert_allclose(
+        held.numpy(), image_loss(batch_images, batch_points, None, models_whole).numpy()
+    )
+
+
 def test_occluded_pixels_exert_no_force_when_clipped():
     truth = wavy_rope(96)
     image = draw(truth, 96)

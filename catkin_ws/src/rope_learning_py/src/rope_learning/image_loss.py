@@ -177,18 +177,65 @@ def _check_points(points: torch.Tensor) -> None:
         raise ValueError("points contain NaN or Inf")
 
 
+WINDOW_BUDGET = 4_000_000
+"""Segment-window pixels evaluated at once (about 100 bytes of temporaries each): ``image_loss``
+splits a batch into groups of images below it, so one chain with long segments (a network's
+zigzag far off the rope) does not widen every image's windows."""
+
+
 def image_loss(
-    images: torch.Tensor, points: torch.Tensor, options: ImageLossOptions | None = None, models=None
+    images: torch.Tensor,
+    points: torch.Tensor,
+    options: ImageLossOptions | None = None,
+    models=None,
+    window_budget: int = WINDOW_BUDGET,
 ) -> torch.Tensor:
     """The loss per image (B,), evaluated in a window around each segment. ``models`` holds the
-    colour models fixed (as returned by ``last_models()`` after a call), for finite differences."""
+    colour models fixed (as returned by ``last_models()`` after a call), for finite differences.
+    Images are evaluated in groups of similar window size of at most ``window_budget`` window
+    pixels (a single image may exceed it); the result does not depend on the grouping."""
     options, images, points, radius = _prepare(images, points, options)
+    with torch.no_grad():
+        half = _window_half(points, radius)
+        cost = (points.shape[1] - 1) * (2 * half + 1) ** 2
+    groups: list[list[int]] = [[]]
+    for i in torch.argsort(half, stable=True).tolist():  # each image costs at most the newest
+        if groups[-1] and (len(groups[-1]) + 1) * int(cost[i]) > window_budget:
+            groups.append([])
+        groups[-1].append(i)
+    if len(groups) == 1:
+        return _windowed_loss(images, points, options, models, radius)
+    losses, fitted = [], []
+    for group in groups:
+        index = torch.tensor(group)
+        chosen = None if models is None else _select_models(models, index)
+        losses.append(_windowed_loss(images[index], points[index], options, chosen, radius))
+        fitted.append(color_responsibility.last_models)
+    inverse = torch.argsort(torch.tensor([i for group in groups for i in group]))
+    if models is None:
+        color_responsibility.last_models = tuple(
+            tuple(torch.cat([f[k][j] for f in fitted])[inverse] for j in range(3)) for k in range(2)
+        )
+    return torch.cat(losses)[inverse]
+
+
+def _window_half(points: torch.Tensor, radius: float) -> torch.Tensor:
+    """Half the side of each image's segment windows (B,): its longest segment and the band."""
+    longest = (points[:, 1:] - points[:, :-1]).norm(dim=-1).amax(1)
+    return torch.ceil(longest / 2 + radius).to(torch.long) + 1
+
+
+def _select_models(models, index: torch.Tensor):
+    """The colour models (rope, background) of the images ``index``."""
+    return tuple(tuple(t[index] for t in model) for model in models)
+
+
+def _windowed_loss(images, points, options: ImageLossOptions, models, radius: float):
     bsz, height, width, _ = images.shape
     a, b = points[:, :-1], points[:, 1:]  # (B, S, 2)
     segments = a.shape[1]
     with torch.no_grad():
-        longest = float((b - a).norm(dim=-1).max())
-        half = int(math.ceil(longest / 2 + radius)) + 1
+        half = int(_window_half(points, radius).max())
         centre = torch.round((a + b) / 2).to(torch.long)  # (B, S, 2)
         offsets = torch.arange(-half, half + 1, device=images.device)
         grid = torch.stack(torch.meshgrid(offsets, offsets, indexing="xy"), -1).reshape(-1, 2)
@@ -197,8 +244,7 @@ def image_loss(
             (pix[..., 0] >= 0) & (pix[..., 0] < width) & (pix[..., 1] >= 0) & (pix[..., 1] < height)
         )
         flat = pix[..., 1].clamp(0, height - 1) * width + pix[..., 0].clamp(0, width - 1)
-    d2 = _segment_distance2(pix.to(points.dtype), a.unsqueeze(2), b.unsqueeze(2))  # (B, S, K)
-    with torch.no_grad():
+        d2 = _segment_distance2(pix.to(points.dtype), a.unsqueeze(2), b.unsqueeze(2))  # (B, S, K)
         in_band = inside & (d2 < radius * radius)
         d2_band = torch.where(in_band, d2, torch.full_like(d2, math.inf))
         best = torch.full((bsz, height * width), math.inf, dtype=d2.dtype, device=d2.device)
@@ -226,7 +272,15 @@ def image_loss(
         )
         pixels = flat.view(bsz, -1).gather(1, order)
         colors = images.view(bsz, -1, 3).gather(1, pixels.unsqueeze(-1).expand(-1, -1, 3))
-    p = torch.exp(-d2.view(bsz, -1).gather(1, order) / options.sigma_px**2)
+        # The kept entries' pixels and segments: their distances are computed again with
+        # gradient, so the autograd graph holds the band, not every window.
+        kept_pix = pix.view(bsz, -1, 2).gather(1, order.unsqueeze(-1).expand(-1, -1, 2))
+        kept_segment = (order // grid.shape[0]).unsqueeze(-1).expand(-1, -1, 2)
+        del pix, inside, flat, d2, in_band, d2_band, best, is_min, first, winner
+    d2_kept = _segment_distance2(
+        kept_pix.to(points.dtype), a.gather(1, kept_segment), b.gather(1, kept_segment)
+    )
+    p = torch.exp(-d2_kept / options.sigma_px**2)
     return _pixel_loss(p, colors, mask, options, models)
 
 
