@@ -121,6 +121,8 @@ def test_relaxing_admits_more():
         FinetuneOptions(mode="temporal")
     with pytest.raises(ValueError, match="quantile"):
         FinetuneOptions(quantile=0.0)
+    with pytest.raises(ValueError, match="sigma_px is -1"):
+        FinetuneOptions(sigma_px=-1.0)
 
 
 def test_photo_split_holds_back_every_fifth(tmp_path):

@@ -95,6 +95,8 @@ class FinetuneOptions:
             raise ValueError(f"mode is '{self.mode}', expected one of {', '.join(MODES)}")
         if not 0.0 < self.quantile <= 1.0:
             raise ValueError(f"quantile is {self.quantile}, expected in (0, 1]")
+        if not self.sigma_px > 0.0:
+            raise ValueError(f"sigma_px is {self.sigma_px}, expected > 0")
         if not 0.0 < self.relax_factor <= 1.0:
             raise ValueError(f"relax_factor is {self.relax_factor}, expected in (0, 1]")
         if self.pairs_per_batch < 1 or self.epochs < 1:
