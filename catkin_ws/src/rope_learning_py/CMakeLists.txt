@@ -15,7 +15,7 @@ catkin_install_python(
     scripts/dynamics_data_efficiency nodes/perception_node scripts/train_perception
     scripts/eval_perception scripts/estimate_image scripts/bench_perception
     scripts/export_checkpoint scripts/finetune_perception scripts/eval_finetune
-    scripts/eval_photo_perception scripts/eval_tracking
+    scripts/eval_photo_perception scripts/eval_tracking scripts/bench_image_loss
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)

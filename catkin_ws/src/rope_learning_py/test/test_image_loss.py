@@ -161,3 +161,31 @@ def test_chain_regularizer_holds_a_known_rope_length():
     grad = chain.grad[0]
     assert grad[0, 0] < 0 < grad[-1, 0]  # descent moves the ends inward
     assert float(grad[1:-1].abs().max()) < 1e-9
+
+
+def test_bench_image_loss_measures_every_form_and_the_same_batch_losses():
+    import json
+
+    from rope_common.testing import rosrun
+
+    result = rosrun(
+        "rope_learning_py", "bench_image_loss", "--size", 48, "--batch", 3, "--repeats", 1, "--json"
+    )
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert set(summary["ms"]) == {
+        f"{case}_{dtype}"
+        for case, dtype in [
+            ("windowed", "float32"),
+            ("dense", "float32"),
+            ("windowed", "float64"),
+            ("dense", "float64"),
+            ("grouped", "float64"),
+            ("one_window", "float64"),
+        ]
+    }
+    assert all(ms > 0 for ms in summary["ms"].values())
+    assert summary["grouped_loss_max_rel_diff"] < 1e-9
+    assert summary["one_window_over_grouped_time"] > 0
+    bad = rosrun("rope_learning_py", "bench_image_loss", "--repeats", 0)
+    assert bad.returncode == 2 and "--repeats is 0" in bad.stderr
