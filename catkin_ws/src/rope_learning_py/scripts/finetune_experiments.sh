@@ -43,3 +43,20 @@ rosrun rope_learning_py eval_photo_perception --photos "$photos" --split heldout
   --model "shipped=$runs/perception_real_cpu.pt" --json | tee "$runs/photos_eval.json"
 rosrun rope_learning_py export_checkpoint --kind perception "$runs/perception_real_cpu.pt" models/perception_real_cpu.pt
 cp "$runs/perception_real_cpu.json" "$runs/perception_real_cpu.png" models/
+# The ablation again from twice as long a pretraining (10 epochs, cosine over the 10), with a
+# variant rendering the loss at sigma 4 px: runs/finetune_e10/, the README's second table.
+pre=runs/perception/perception_cpu_appearance_e10.pt
+runs=runs/finetune_e10
+mkdir -p "$runs"
+rosrun rope_learning_py train_perception --config "$cfg/perception_cpu.yaml" --data data/perception.h5 \
+  --out "$pre" --init-checkpoint models/perception_cpu.pt \
+  --appearance --epochs 10 --learning-rate 0.0003 --threads 2
+ft batch_norm "${seq[@]}" --mode batch_norm --epochs 1
+lane_a() { ft curriculum_temporal "${seq[@]}"; ft image_loss "${seq[@]}" --mode image_loss; ft temporal_q20 "${seq[@]}" --quantile 0.20; ft temporal_sigma4 "${seq[@]}" --sigma-px 4; }
+lane_b() { ft curriculum "${seq[@]}" --mode curriculum; ft temporal_q05 "${seq[@]}" --quantile 0.05; ft temporal_q40 "${seq[@]}" --quantile 0.40; }
+lane_a & lane_b & wait
+rosrun rope_learning_py eval_finetune --data data/finetune/real_sequences_test.h5 --out "$runs/eval" \
+  --model "pretrained=$pre" --model "batch_norm=$runs/batch_norm.pt" --model "image_loss=$runs/image_loss.pt" --model "curriculum=$runs/curriculum.pt" \
+  --model "curriculum_temporal=$runs/curriculum_temporal.pt" --model "q05=$runs/temporal_q05.pt" \
+  --model "q20=$runs/temporal_q20.pt" --model "q40=$runs/temporal_q40.pt" --model "sigma4=$runs/temporal_sigma4.pt" \
+  --json | tee "$runs/eval.json"
