@@ -210,9 +210,10 @@ def image_loss(
         index = torch.tensor(group)
         chosen = None if models is None else _select_models(models, index)
         losses.append(_windowed_loss(images[index], points[index], options, chosen, radius))
-        fitted.append(color_responsibility.last_models)
+        if models is None:  # given models are not refitted: nothing to collect
+            fitted.append(color_responsibility.last_models)
     inverse = torch.argsort(torch.tensor([i for group in groups for i in group]))
-    if models is None:
+    if fitted:
         color_responsibility.last_models = tuple(
             tuple(torch.cat([f[k][j] for f in fitted])[inverse] for j in range(3)) for k in range(2)
         )
