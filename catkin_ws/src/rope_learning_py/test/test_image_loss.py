@@ -9,41 +9,14 @@ import pytest
 import torch
 
 from rope_learning.image_loss import ImageLossOptions, image_loss, image_loss_dense, last_models
-
-
-def wavy_rope(size: int, phase: float = 0.0) -> np.ndarray:
-    s = np.linspace(0, 1, 2000)
-    dense = np.stack(
-        [0.15 * size + 0.7 * size * s, 0.5 * size + 0.12 * size * np.sin(2 * np.pi * s + phase)], 1
-    )
-    arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
-    target = np.linspace(0, arc[-1], 65)
-    return np.stack([np.interp(target, arc, dense[:, 0]), np.interp(target, arc, dense[:, 1])], 1)
-
-
-def draw(
-    points: np.ndarray,
-    size: int,
-    rope=(0.86, 0.12, 0.12),
-    background=(0.98, 0.98, 0.98),
-    width_px: float = 2.0,
-) -> np.ndarray:
-    """A rope as a soft stroke: pixels within width_px of the polyline take the rope colour."""
-    v, u = np.mgrid[0:size, 0:size]
-    pix = np.stack([u, v], -1).reshape(-1, 1, 2).astype(float)
-    a, b = points[None, :-1], points[None, 1:]
-    e = b - a
-    t = np.clip(((pix - a) * e).sum(-1) / (e * e).sum(-1), 0, 1)
-    d = np.linalg.norm(pix - (a + t[..., None] * e), axis=-1).min(1).reshape(size, size)
-    alpha = np.clip(width_px - d + 0.5, 0, 1)[..., None]
-    return alpha * np.array(rope) + (1 - alpha) * np.array(background)
+from rope_learning.synthetic_rope import stroke_image, wave_points
 
 
 @pytest.fixture
 def case():
     rng = np.random.default_rng(0)
-    truth = wavy_rope(64)
-    image = draw(truth, 64) + rng.uniform(0, 0.05, (64, 64, 3))
+    truth = wave_points(64, 64)
+    image = stroke_image(truth, 64) + rng.uniform(0, 0.05, (64, 64, 3))
     points = truth + rng.uniform(-1.5, 1.5, truth.shape)
     return torch.from_numpy(image)[None], torch.from_numpy(points)[None]
 
@@ -122,8 +95,8 @@ def test_grouped_evaluation_equals_one_batch_in_value_gradient_and_colour_models
 
 
 def test_occluded_pixels_exert_no_force_when_clipped():
-    truth = wavy_rope(96)
-    image = draw(truth, 96)
+    truth = wave_points(96, 96)
+    image = stroke_image(truth, 96)
     u0, u1 = int(truth[20, 0]), int(truth[40, 0])
     image[:, u0 : u1 + 1] = 0.98  # a white occluder over points 20..40
     images, points = torch.from_numpy(image)[None], torch.from_numpy(truth)[None]
