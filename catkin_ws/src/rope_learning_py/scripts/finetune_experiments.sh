@@ -25,14 +25,27 @@ ft() {  # name, extra finetune_perception arguments
     --out "$runs/$name.pt" --threads 1 --quiet "$@" > "$runs/$name.log" 2>&1
 }
 seq=(--sequences data/finetune/real_sequences_train.h5 --limit-sequences 30 --validation data/finetune/real_sequences_val.h5)
-ft batch_norm "${seq[@]}" --mode batch_norm --epochs 1
-lane_a() { ft image_loss "${seq[@]}" --mode image_loss; ft curriculum_temporal "${seq[@]}"; ft temporal_q20 "${seq[@]}" --quantile 0.20; }
-lane_b() { ft curriculum "${seq[@]}" --mode curriculum; ft temporal_q05 "${seq[@]}" --quantile 0.05; ft temporal_q40 "${seq[@]}" --quantile 0.40; }
-lane_a & lane_b & wait
-rosrun rope_learning_py eval_finetune --data data/finetune/real_sequences_test.h5 --out "$runs/eval" \
-  --model "pretrained=$pre" --model "batch_norm=$runs/batch_norm.pt" --model "image_loss=$runs/image_loss.pt" --model "curriculum=$runs/curriculum.pt" \
-  --model "curriculum_temporal=$runs/curriculum_temporal.pt" --model "q05=$runs/temporal_q05.pt" \
-  --model "q20=$runs/temporal_q20.pt" --model "q40=$runs/temporal_q40.pt" --json | tee "$runs/eval.json"
+# The ablation from $pre into $runs: batch norm alone, then the finetuning variants in two lanes
+# side by side, then one evaluation of every model on the test sequences. Arguments, optional: one
+# more variant, LABEL FILE ARGS... (finetuned as $runs/FILE.pt, shown as LABEL).
+ablation() {
+  local extra=("$@")
+  ft batch_norm "${seq[@]}" --mode batch_norm --epochs 1
+  lane_a() {
+    ft curriculum_temporal "${seq[@]}"; ft image_loss "${seq[@]}" --mode image_loss; ft temporal_q20 "${seq[@]}" --quantile 0.20
+    if [ ${#extra[@]} -gt 0 ]; then ft "${extra[1]}" "${seq[@]}" "${extra[@]:2}"; fi
+  }
+  lane_b() { ft curriculum "${seq[@]}" --mode curriculum; ft temporal_q05 "${seq[@]}" --quantile 0.05; ft temporal_q40 "${seq[@]}" --quantile 0.40; }
+  lane_a & lane_b & wait
+  local models=(--model "pretrained=$pre")
+  for v in batch_norm image_loss curriculum curriculum_temporal q05:temporal_q05 q20:temporal_q20 q40:temporal_q40; do
+    models+=(--model "${v%%:*}=$runs/${v#*:}.pt")
+  done
+  if [ ${#extra[@]} -gt 0 ]; then models+=(--model "${extra[0]}=$runs/${extra[1]}.pt"); fi
+  rosrun rope_learning_py eval_finetune --data data/finetune/real_sequences_test.h5 --out "$runs/eval" \
+    "${models[@]}" --json | tee "$runs/eval.json"
+}
+ablation
 # Photos: finetuned on four of every five, evaluated on the fifth; beside it, the shipped model:
 # the real-domain sequences and all 70 photos.
 ft photos_train --photos "$photos" --photo-split train --mode curriculum --epochs 12 --pairs-per-batch 12 &
@@ -51,12 +64,4 @@ mkdir -p "$runs"
 rosrun rope_learning_py train_perception --config "$cfg/perception_cpu.yaml" --data data/perception.h5 \
   --out "$pre" --init-checkpoint models/perception_cpu.pt \
   --appearance --epochs 10 --learning-rate 0.0003 --threads 2
-ft batch_norm "${seq[@]}" --mode batch_norm --epochs 1
-lane_a() { ft curriculum_temporal "${seq[@]}"; ft image_loss "${seq[@]}" --mode image_loss; ft temporal_q20 "${seq[@]}" --quantile 0.20; ft temporal_sigma4 "${seq[@]}" --sigma-px 4; }
-lane_b() { ft curriculum "${seq[@]}" --mode curriculum; ft temporal_q05 "${seq[@]}" --quantile 0.05; ft temporal_q40 "${seq[@]}" --quantile 0.40; }
-lane_a & lane_b & wait
-rosrun rope_learning_py eval_finetune --data data/finetune/real_sequences_test.h5 --out "$runs/eval" \
-  --model "pretrained=$pre" --model "batch_norm=$runs/batch_norm.pt" --model "image_loss=$runs/image_loss.pt" --model "curriculum=$runs/curriculum.pt" \
-  --model "curriculum_temporal=$runs/curriculum_temporal.pt" --model "q05=$runs/temporal_q05.pt" \
-  --model "q20=$runs/temporal_q20.pt" --model "q40=$runs/temporal_q40.pt" --model "sigma4=$runs/temporal_sigma4.pt" \
-  --json | tee "$runs/eval.json"
+ablation sigma4 temporal_sigma4 --sigma-px 4
