@@ -8,7 +8,14 @@ import pytest
 import torch
 
 from rope_learning.checkpoints import CheckpointError, save_checkpoint
-from rope_learning.perception_data import augment_batch, dihedral, split_by_file, undo_dihedral
+from rope_learning.perception_data import (
+    appearance_batch,
+    augment_batch,
+    dihedral,
+    draw_arm,
+    split_by_file,
+    undo_dihedral,
+)
 from rope_learning.perception_inference import fit_image
 from rope_learning.perception_model import (
     POINT_LOSSES,
@@ -458,3 +465,27 @@ def test_export_drops_the_optimizer_and_keeps_a_loadable_model(tmp_path):
     torch.testing.assert_close(loaded(image), model(image))
     with pytest.raises(CheckpointError, match="kind is 'perception'"):
         export_checkpoint(tmp_path / "run.pt", tmp_path / "x.pt", "dynamics")
+
+
+def test_appearance_batch_is_seeded_and_keeps_the_image_format():
+    images = torch.full((4, 224, 224, 3), 250, dtype=torch.uint8)
+    images[:, 100:104, 40:180] = torch.tensor([220, 30, 30], dtype=torch.uint8)  # a red rope
+    first = appearance_batch(images, torch.Generator().manual_seed(5))
+    again = appearance_batch(images, torch.Generator().manual_seed(5))
+    other = appearance_batch(images, torch.Generator().manual_seed(6))
+    assert first.dtype == torch.uint8 and first.shape == images.shape
+    assert torch.equal(first, again)
+    assert not torch.equal(first, other)
+
+
+def test_arm_ends_on_the_rope_seven_times_in_ten_over_its_shadow():
+    rng = np.random.default_rng(0)
+    on_rope = shadowed = 0
+    draws = 200
+    for _ in range(draws):
+        image = np.full((224, 224, 3), 100, np.uint8)
+        draw_arm(image, np.array([[112, 112]]), rng)
+        on_rope += int(image[112, 112].min() > 180)  # the capsule covers the rope's pixel
+        shadowed += int((image.max(-1) < 95).any())  # darker than the table somewhere
+    assert 0.6 < on_rope / draws < 0.85
+    assert shadowed > 0.9 * draws

@@ -131,14 +131,48 @@ def augment_batch(
     return out_images, out_points
 
 
+def draw_arm(image: np.ndarray, rope_pixels: np.ndarray, rng: np.random.Generator) -> None:
+    """The arm as the top-down camera sees it, drawn into ``image`` (H, W, 3) uint8 in place: a
+    light capsule 18-34 px wide from beyond the border to an end that lies on a rope pixel (of
+    ``rope_pixels`` (K, 2), jittered by up to 6 px) with probability 0.7 where there is one,
+    anywhere otherwise, over its shadow (the capsule shifted by 6-16 px, blurred, darkening the
+    table by 25-55 %)."""
+    import cv2
+
+    size = image.shape[0]
+    if len(rope_pixels) and rng.random() < 0.7:
+        end = rope_pixels[int(rng.integers(len(rope_pixels)))] + rng.uniform(-6, 6, 2)
+    else:
+        end = rng.uniform(0, size, 2)
+    angle = rng.uniform(0, 2 * np.pi)
+    start = end + 2 * size * np.array([np.cos(angle), np.sin(angle)])
+    width = int(rng.integers(18, 35))
+    shift_angle = rng.uniform(0, 2 * np.pi)
+    shift = rng.uniform(6, 16) * np.array([np.cos(shift_angle), np.sin(shift_angle)])
+    shadow = np.zeros(image.shape[:2], np.float32)
+    cv2.line(shadow, _pixel(start + shift), _pixel(end + shift), 1.0, width + 4, cv2.LINE_AA)
+    shadow = cv2.GaussianBlur(shadow, (0, 0), float(rng.uniform(3, 7)))
+    darkened = image * (1.0 - rng.uniform(0.25, 0.55) * shadow[..., None])
+    image[:] = darkened.round().clip(0, 255).astype(np.uint8)
+    shade = rng.integers(205, 251) + rng.integers(-8, 9, 3)
+    colour = tuple(int(c) for c in np.clip(shade, 0, 255))
+    cv2.line(image, _pixel(start), _pixel(end), colour, width, cv2.LINE_AA)
+
+
+def _pixel(point: np.ndarray) -> tuple[int, int]:
+    return int(round(float(point[0]))), int(round(float(point[1])))
+
+
 def appearance_batch(images: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
     """Appearance changes that keep every label right, for pretraining a network that must later
     see other scenes than the plain renders: per image, a random permutation of the colour
     channels, with probability 0.25 the negative (white table -> black, red rope -> cyan), a gain
     in [0.5, 1.2] and an offset in [-0.25, 0.15] per channel, a brightness ramp across the image
     (0.6-1.0 at its ends), 0-3 flat-coloured rectangles and ellipses (distractors; they may cover
-    the rope, which stays labelled, as under the arm), with probability 0.3 a light bar 8-16 px
-    wide across the image (an arm), and Gaussian noise (sigma up to 0.04). uint8 in and out."""
+    the rope, which stays labelled, as under the arm), with probability 0.15 a light bar 8-16 px
+    wide across the image, with probability 0.6 an arm (``draw_arm``: a wide light capsule from
+    beyond the border, its end on the rope seven times in ten, over its soft shadow), and
+    Gaussian noise (sigma up to 0.04). uint8 in and out."""
     import cv2
 
     count = len(images)
@@ -154,6 +188,7 @@ def appearance_batch(images: torch.Tensor, generator: torch.Generator) -> torch.
         return field[:, 0, :, :, None]  # (B, H, W, 1)
 
     rope = (images[..., 0].int() - images[..., 1].int() > 60)[..., None]  # (B, H, W, 1)
+    rope_pixels = [np.argwhere(m[..., 0].numpy())[:, ::-1] for m in rope]  # (u, v) each
     base = images.float() / 255.0
     brightness = base[..., :1]
     second = uniform(0.0, 1.0, count, 1, 1, 3) * brightness
@@ -178,7 +213,7 @@ def appearance_batch(images: torch.Tensor, generator: torch.Generator) -> torch.
     x = x * ramp[..., None]
     out = x.clamp(0.0, 1.0).mul(255.0).round().to(torch.uint8).numpy().copy()
     rng = np.random.default_rng(int(torch.randint(2**31 - 1, (1,), generator=generator)))
-    for image in out:
+    for index, image in enumerate(out):
         for _ in range(int(rng.integers(0, 4))):
             colour = tuple(int(c) for c in rng.integers(0, 256, 3))
             centre = tuple(int(c) for c in rng.integers(0, IMAGE_SIZE, 2))
@@ -188,7 +223,9 @@ def appearance_batch(images: torch.Tensor, generator: torch.Generator) -> torch.
             else:
                 corner = (centre[0] + size[0], centre[1] + size[1])
                 cv2.rectangle(image, centre, corner, colour, -1)
-        if rng.random() < 0.3:
+        if rng.random() < 0.6:
+            draw_arm(image, rope_pixels[index], rng)
+        if rng.random() < 0.15:
             ends = rng.integers(0, IMAGE_SIZE, 4)
             shade = int(rng.integers(200, 256))
             cv2.line(
