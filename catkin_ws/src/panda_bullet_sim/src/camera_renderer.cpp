@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 #include <stdexcept>
 
 #include <opencv2/imgproc.hpp>
@@ -93,6 +94,39 @@ Domain parseDomain(const std::string& name) {
 std::string domainName(Domain domain) { return domain == Domain::kPlain ? "plain" : "real"; }
 
 Appearance Appearance::plain() { return Appearance(); }
+
+Appearance Appearance::without(const std::string& factors) const {
+  const Appearance plain_look = plain();
+  Appearance a = *this;
+  std::stringstream list(factors);
+  std::string factor;
+  while (std::getline(list, factor, ',')) {
+    if (factor == "arm") {
+      a.draw_arm = false;
+    } else if (factor == "distractors") {
+      a.distractors.clear();
+    } else if (factor == "texture") {
+      a.texture_strength = plain_look.texture_strength;
+    } else if (factor == "colours") {
+      a.rope_rgb = plain_look.rope_rgb;
+      a.rope_rgb2 = plain_look.rope_rgb2;
+      a.stripe_period_m = plain_look.stripe_period_m;
+      a.two_halves = plain_look.two_halves;
+      a.table_rgb = plain_look.table_rgb;
+    } else if (factor == "light") {
+      a.light_gradient = plain_look.light_gradient;
+    } else if (factor == "shadow") {
+      a.shadow_strength = plain_look.shadow_strength;
+    } else if (factor == "noise") {
+      a.noise_sigma = plain_look.noise_sigma;
+    } else {
+      throw std::invalid_argument("appearance factor is '" + factor +
+                                  "', expected arm, distractors, texture, colours, light, "
+                                  "shadow or noise");
+    }
+  }
+  return a;
+}
 
 Appearance Appearance::randomReal(std::mt19937_64& rng, double workspace_m) {
   std::uniform_real_distribution<double> unit(0.0, 1.0);

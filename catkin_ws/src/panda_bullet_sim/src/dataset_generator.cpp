@@ -54,6 +54,7 @@ void writeAttributes(H5::H5File& file, const DatasetConfig& config, long first, 
   writeStringAttribute(file, "generator", "panda_bullet_sim generate_dataset");
   writeStringAttribute(file, "kind", datasetKindName(config.kind));
   writeStringAttribute(file, "domain", domainName(config.domain));
+  if (!config.real_without.empty()) writeStringAttribute(file, "real_without", config.real_without);
   writeIntAttribute(file, "seed", static_cast<long long>(config.seed));
   writeIntAttribute(file, "first_item", first);
   writeIntAttribute(file, "count", count);
@@ -148,6 +149,11 @@ void DatasetConfig::validate() const {
          std::to_string(displacement_max_m) + " m, expected 0 < min <= max <= max_displacement_m");
   if (out.size() < 4 || out.substr(out.size() - 3) != ".h5")
     fail("out is '" + out + "', expected a path ending in .h5");
+  if (!real_without.empty()) {
+    if (domain != Domain::kReal)
+      fail("real_without is '" + real_without + "', which needs the real domain");
+    (void)Appearance().without(real_without);  // throws naming an unknown factor
+  }
   rope.validate();
 }
 
@@ -208,6 +214,15 @@ bool generateShard(const DatasetConfig& config, long index, std::atomic<long>* p
       Appearance look = config.domain == Domain::kReal
                             ? Appearance::randomReal(rng, params.workspace_m)
                             : Appearance::plain();
+      // The image shows `shown`; `look` drives the generator exactly as without real_without,
+      // rendered and discarded so that the noise draws, and with them everything after, match.
+      const Appearance shown = config.real_without.empty() ? look : look.without(config.real_without);
+      auto render = [&](const rope_common::Polyline& rope_nodes, const JointVector& q) {
+        if (config.real_without.empty()) return renderer.renderTopDown(rope_nodes, look, q, rng);
+        std::mt19937_64 same = rng;
+        (void)renderer.renderTopDown(rope_nodes, look, q, rng);
+        return renderer.renderTopDown(rope_nodes, shown, q, same);
+      };
       const float length = static_cast<float>(params.length_m);
       writeItem(lengths, H5::PredType::NATIVE_FLOAT, k, &length);
 
@@ -221,7 +236,7 @@ bool generateShard(const DatasetConfig& config, long index, std::atomic<long>* p
         writeItem(states, H5::PredType::NATIVE_FLOAT, k, out.data());
         const int node = std::uniform_int_distribution<int>(0, kPoints - 1)(rng);
         const JointVector q = look.draw_arm ? armAbove(kinematics, state.row(node), rng, parked) : parked;
-        const cv::Mat image = renderer.renderTopDown(rope, look, q, rng);
+        const cv::Mat image = render(rope, q);
         writeItem(images, H5::PredType::NATIVE_UINT8, k, image.data);
       } else {
         const int t_steps = config.steps;
@@ -243,7 +258,7 @@ bool generateShard(const DatasetConfig& config, long index, std::atomic<long>* p
               Eigen::Matrix<float, kPoints, 2, Eigen::RowMajor> out = state.cast<float>();
               std::copy(out.data(), out.data() + kPoints * 2, seq_states.begin() + static_cast<long>(t) * kPoints * 2);
               if (with_images) {
-                const cv::Mat image = renderer.renderTopDown(world.nodePositions(), look, q, rng);
+                const cv::Mat image = render(world.nodePositions(), q);
                 copyImage(image, seq_images.data() + static_cast<std::size_t>(t) * kImagePx * kImagePx * 3);
               }
               if (t == t_steps) break;

@@ -7,6 +7,8 @@
 #include <fstream>
 #include <iterator>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <H5Cpp.h>
 #include <gtest/gtest.h>
@@ -131,6 +133,37 @@ TEST_F(DatasetGeneratorTest, ResumeKeepsFinishedShardsAndIgnoresPartialOnes) {
   EXPECT_FALSE(fs::exists(c.shardPath(1) + ".partial"));
 }
 
+TEST_F(DatasetGeneratorTest, RealWithoutHidesFactorsAndKeepsTheStatesAndTheRest) {
+  auto make = [&](const std::string& dir, const std::string& without) {
+    DatasetConfig c = config(dir);
+    c.kind = DatasetKind::kDynamics;
+    c.domain = Domain::kReal;
+    c.count = c.shard_size = 3;
+    c.steps = 3;
+    c.length_min_m = c.length_max_m = 1.0;
+    c.real_without = without;
+    EXPECT_TRUE(generateShard(c, 0, nullptr));
+    H5::H5File file(c.out, H5F_ACC_RDONLY);
+    std::vector<float> states(3 * 4 * 65 * 2);
+    std::vector<std::uint8_t> images(3 * 4 * 224 * 224 * 3);
+    file.openDataSet("states").read(states.data(), H5::PredType::NATIVE_FLOAT);
+    file.openDataSet("images").read(images.data(), H5::PredType::NATIVE_UINT8);
+    return std::make_pair(states, images);
+  };
+  const auto full = make("full", "");
+  const auto no_noise = make("no_noise", "noise");
+  const auto bare = make("bare", "arm,distractors,texture,colours,light,shadow,noise");
+  EXPECT_EQ(full.first, no_noise.first);  // the noise draws still happen
+  EXPECT_EQ(full.first, bare.first);
+  EXPECT_NE(full.second, no_noise.second);
+  // With every factor hidden, only the plain look's colours (and their antialiased and shaded
+  // mixtures, red to white) are left: green and blue stay equal.
+  long off_plain = 0;
+  for (std::size_t i = 0; i < bare.second.size(); i += 3)
+    off_plain += bare.second[i + 1] != bare.second[i + 2];
+  EXPECT_EQ(off_plain, 0);
+}
+
 TEST_F(DatasetGeneratorTest, BadSettingsAreRejected) {
   DatasetConfig c = config("x");
   c.count = 0;
@@ -142,6 +175,18 @@ TEST_F(DatasetGeneratorTest, BadSettingsAreRejected) {
   c.displacement_max_m = 0.5;
   EXPECT_THROW(c.validate(), std::invalid_argument);
   EXPECT_THROW(parseDatasetKind("images"), std::invalid_argument);
+  c = config("x");
+  c.real_without = "arm";  // the plain domain has no arm to hide
+  EXPECT_THROW(c.validate(), std::invalid_argument);
+  c.domain = Domain::kReal;
+  EXPECT_NO_THROW(c.validate());
+  c.real_without = "arm,glare";
+  try {
+    c.validate();
+    ADD_FAILURE() << "an unknown factor was accepted";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_NE(std::string(error.what()).find("'glare'"), std::string::npos) << error.what();
+  }
 }
 
 }  // namespace

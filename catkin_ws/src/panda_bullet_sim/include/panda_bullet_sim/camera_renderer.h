@@ -57,6 +57,11 @@ struct Appearance {
 
   /// The plain domain's fixed look.
   static Appearance plain();
+  /// This look with the named factors (a comma-separated list of arm, distractors, texture,
+  /// colours, light, shadow, noise) set to the plain domain's: the real domain's factors one at a
+  /// time, for finding which of them a network fails on. Throws std::invalid_argument naming an
+  /// unknown factor.
+  Appearance without(const std::string& factors) const;
   /// A random look of the real domain inside a workspace of side workspace_m.
   static Appearance randomReal(std::mt19937_64& rng, double workspace_m);
 };

@@ -31,6 +31,9 @@ struct DatasetConfig {
   double length_max_m = 1.25;
   double displacement_min_m = 0.01;  ///< dynamics: action length drawn in [min, max]
   double displacement_max_m = 0.03;
+  /// Real domain: appearance factors drawn as usual but not shown (Appearance::without); the
+  /// states, the actions and every other factor stay those of the same seed without it.
+  std::string real_without;
   RopeParams rope;             ///< everything but the length
   std::string out;             ///< FILE.h5 (shards: FILE_00000.h5, ...)
 

@@ -2,6 +2,9 @@
 //   rosrun panda_bullet_sim generate_dataset --kind perception|dynamics --out FILE.h5
 //       [--domain plain|real] [--count N] [--seed S] [--jobs J] [--steps T] [--no-images]
 //       [--shard-size K] [--length-min M] [--length-max M] [--params FILE] [--set key=value]...
+//       [--real-without arm,distractors,texture,colours,light,shadow,noise]
+// --real-without draws the real domain's look as usual but does not show the factors named: the
+// same seed gives the same states with and without it (a network's failures, factor by factor).
 // Items are written in shards of K (FILE_00000.h5, ...) joined by FILE.h5; a run that is
 // interrupted leaves its finished shards, and the same command resumes where it stopped.
 #include <sys/mman.h>
@@ -26,7 +29,8 @@ int usage(const std::string& error) {
   std::cerr << "generate_dataset: " << error << "\n"
             << "usage: generate_dataset --kind perception|dynamics --out FILE.h5 [--domain plain|real]\n"
                "         [--count N] [--seed S] [--jobs J] [--steps T] [--no-images] [--shard-size K]\n"
-               "         [--length-min M] [--length-max M] [--params FILE] [--set key=value]...\n";
+               "         [--length-min M] [--length-max M] [--params FILE] [--set key=value]...\n"
+               "         [--real-without FACTOR,...]   (arm distractors texture colours light shadow noise)\n";
   return 2;
 }
 
@@ -58,6 +62,7 @@ int main(int argc, char** argv) {
       };
       if (arg == "--kind") config.kind = parseDatasetKind(value()), kind_given = true;
       else if (arg == "--domain") config.domain = parseDomain(value());
+      else if (arg == "--real-without") config.real_without = value();
       else if (arg == "--count") config.count = std::stol(value());
       else if (arg == "--seed") config.seed = std::stoull(value());
       else if (arg == "--jobs") jobs = std::stoi(value());
