@@ -13,7 +13,9 @@ from rope_learning.perception_data import (
     augment_batch,
     dihedral,
     draw_arm,
+    hsv_to_rgb,
     split_by_file,
+    table_and_rope_colours,
     undo_dihedral,
 )
 from rope_learning.perception_inference import fit_image
@@ -489,3 +491,22 @@ def test_arm_ends_on_the_rope_seven_times_in_ten_over_its_shadow():
         shadowed += int((image.max(-1) < 95).any())  # darker than the table somewhere
     assert 0.6 < on_rope / draws < 0.85
     assert shadowed > 0.9 * draws
+
+
+def test_hsv_to_rgb_matches_colorsys():
+    import colorsys
+
+    hsv = torch.rand(50, 3, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+    expected = torch.tensor([colorsys.hsv_to_rgb(*c) for c in hsv.tolist()], dtype=torch.float64)
+    assert torch.allclose(hsv_to_rgb(hsv), expected, atol=1e-12)
+
+
+def test_rope_colours_stand_out_from_the_table():
+    table, rope = table_and_rope_colours(500, torch.Generator().manual_seed(2))
+    assert table.shape == rope.shape == (500, 1, 1, 3)
+    distance = (rope - table).norm(dim=-1).flatten()
+    assert bool((distance > 90.0 / 255.0).all())
+    saturation = 1.0 - table.amin(-1) / table.amax(-1)
+    assert float(saturation.max()) <= 0.35 + 1e-6  # tables are greyish, as in the real domain
+    dark = table.amax(-1).flatten() < 0.5
+    assert 0.2 < float(dark.float().mean()) < 0.4  # three in ten

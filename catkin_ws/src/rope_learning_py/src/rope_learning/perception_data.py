@@ -163,9 +163,39 @@ def _pixel(point: np.ndarray) -> tuple[int, int]:
     return int(round(float(point[0]))), int(round(float(point[1])))
 
 
+def hsv_to_rgb(hsv: torch.Tensor) -> torch.Tensor:
+    """(..., 3) hue, saturation, value in [0, 1] -> (..., 3) RGB in [0, 1]."""
+    h, sat, val = hsv.unbind(-1)
+    k = torch.stack([(5.0 + 6.0 * h) % 6.0, (3.0 + 6.0 * h) % 6.0, (1.0 + 6.0 * h) % 6.0], -1)
+    ramp = torch.minimum(k, 4.0 - k).clamp(0.0, 1.0)
+    return val[..., None] * (1.0 - sat[..., None] * ramp)
+
+
+def table_and_rope_colours(
+    count: int, generator: torch.Generator, tries: int = 20
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Colours (count, 1, 1, 3) in [0, 1] of a table and of a rope that stands out from it, drawn
+    as the simulator's real domain draws them: the table of any hue, saturation up to 0.35, dark
+    (value 0.15-0.4) three times in ten and light (0.6-1) otherwise; the rope of any hue,
+    saturation 0.4-1 and value 0.3-1, the first of ``tries`` draws at least 90 / 255 from the
+    table (the last draw if none is)."""
+    u = torch.rand(count, 4, generator=generator)
+    dark = torch.rand(count, generator=generator) < 0.3
+    value = torch.where(dark, 0.15 + 0.25 * u[:, 2], 0.6 + 0.4 * u[:, 3])
+    table = hsv_to_rgb(torch.stack([u[:, 0], 0.35 * u[:, 1], value], -1))  # (count, 3)
+    r = torch.rand(count, tries, 3, generator=generator)
+    rope = hsv_to_rgb(torch.stack([r[..., 0], 0.4 + 0.6 * r[..., 1], 0.3 + 0.7 * r[..., 2]], -1))
+    far = (rope - table[:, None]).norm(dim=-1) > 90.0 / 255.0  # (count, tries)
+    first = torch.where(far.any(1), far.int().argmax(1), torch.full((count,), tries - 1))
+    chosen = rope[torch.arange(count), first]
+    return table[:, None, None, :], chosen[:, None, None, :]
+
+
 def appearance_batch(images: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
     """Appearance changes that keep every label right, for pretraining a network that must later
-    see other scenes than the plain renders: per image, a random permutation of the colour
+    see other scenes than the plain renders: per image, with probability 0.7 the rope and the
+    table recoloured independently (``table_and_rope_colours``), with probability 0.5 patches of
+    the rope in a second colour, a smooth texture (up to 30 %), a random permutation of the colour
     channels, with probability 0.25 the negative (white table -> black, red rope -> cyan), a gain
     in [0.5, 1.2] and an offset in [-0.25, 0.15] per channel, a brightness ramp across the image
     (0.6-1.0 at its ends), 0-3 flat-coloured rectangles and ellipses (distractors; they may cover
@@ -191,6 +221,14 @@ def appearance_batch(images: torch.Tensor, generator: torch.Generator) -> torch.
     rope_pixels = [np.argwhere(m[..., 0].numpy())[:, ::-1] for m in rope]  # (u, v) each
     base = images.float() / 255.0
     brightness = base[..., :1]
+    # Rope and table recoloured independently, as the real domain draws them: the plain render's
+    # green channel (1 on the white table, 30 / 255 on the red rope) is how much of each pixel is
+    # rope, antialiased edges included.
+    ropeness = ((1.0 - base[..., 1:2]) / (1.0 - 30.0 / 255.0)).clamp(0.0, 1.0)
+    table_rgb, rope_rgb = table_and_rope_colours(count, generator)
+    recoloured = ropeness * rope_rgb + (1.0 - ropeness) * table_rgb
+    recolour = (torch.rand(count, generator=generator) < 0.7)[:, None, None, None]
+    base = torch.where(recolour, recoloured, base)
     second = uniform(0.0, 1.0, count, 1, 1, 3) * brightness
     two_tone = (torch.rand(count, generator=generator) < 0.5)[:, None, None, None]
     patches = smooth_field(10) > 0
