@@ -14,7 +14,7 @@ catkin_install_python(
   PROGRAMS nodes/dynamics_server scripts/train_dynamics scripts/eval_dynamics scripts/bench_dynamics
     scripts/dynamics_data_efficiency nodes/perception_node scripts/train_perception
     scripts/eval_perception scripts/estimate_image scripts/bench_perception
-    scripts/export_checkpoint scripts/finetune_perception scripts/eval_finetune
+    scripts/export_checkpoint scripts/finetune_perception scripts/eval_finetune scripts/eval_factors
     scripts/eval_photo_perception scripts/eval_tracking scripts/bench_image_loss
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 

@@ -312,3 +312,77 @@ def test_finetune_and_evaluation_tools_end_to_end(sequences, tmp_path):
         tmp_path / "nowhere",
     )
     assert missing.returncode == 1 and "eval_photo_perception:" in missing.stderr
+
+
+def test_eval_factors_compares_the_same_states_with_a_factor_hidden(sequences, tmp_path):
+    hidden = tmp_path / "no_arm.h5"
+    made = rosrun(
+        "panda_bullet_sim",
+        "generate_dataset",
+        "--kind",
+        "dynamics",
+        "--domain",
+        "real",
+        "--count",
+        3,
+        "--steps",
+        3,
+        "--seed",
+        11,
+        "--real-without",
+        "arm,colours",
+        "--out",
+        hidden,
+    )
+    assert made.returncode == 0, made.stderr
+    other = tmp_path / "other.h5"
+    made = rosrun(
+        "panda_bullet_sim",
+        "generate_dataset",
+        "--kind",
+        "dynamics",
+        "--domain",
+        "real",
+        "--count",
+        3,
+        "--steps",
+        3,
+        "--seed",
+        12,
+        "--out",
+        other,
+    )
+    assert made.returncode == 0, made.stderr
+    result = rosrun(
+        "rope_learning_py",
+        "eval_factors",
+        "--data",
+        f"real={sequences}",
+        "--data",
+        f"without_arm_colours={hidden}",
+        "--data",
+        f"other_seed={other}",
+        "--model",
+        f"plain={MODEL}",
+        "--out",
+        tmp_path / "factors",
+        "--json",
+    )
+    assert result.returncode == 0, result.stderr
+    rows = json.loads(result.stdout.strip().splitlines()[-1])["rows"]
+    assert [r["same_states"] for r in rows] == [True, True, False]
+    assert rows[0]["rms_vs_first"]["plain"] == 1.0
+    assert rows[1]["rms_m"]["plain"] != rows[0]["rms_m"]["plain"]  # other images, other answers
+    for name in ("results.json", "table.md", "factors.png"):
+        assert (tmp_path / "factors" / name).stat().st_size > 100
+    bad = rosrun("rope_learning_py", "eval_factors", "--data", sequences, "--model", f"p={MODEL}")
+    assert bad.returncode == 2 and "expected NAME=FILE" in bad.stderr
+    missing = rosrun(
+        "rope_learning_py",
+        "eval_factors",
+        "--data",
+        f"x={tmp_path / 'none.h5'}",
+        "--model",
+        f"p={MODEL}",
+    )
+    assert missing.returncode == 1 and "does not exist" in missing.stderr
