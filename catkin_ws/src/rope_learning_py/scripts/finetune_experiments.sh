@@ -17,7 +17,7 @@ gen 6 data/finetune/real_sequences_val.h5 6501
 # augmentation (no real-domain image, no label from it).
 rosrun rope_learning_py train_perception --config "$cfg/perception_cpu.yaml" --data data/perception.h5 \
   --out runs/perception/perception_cpu_appearance.pt --init-checkpoint models/perception_cpu.pt \
-  --appearance --epochs 5 --learning-rate 0.0003 --threads 2
+  --appearance --appearance-basic --epochs 5 --learning-rate 0.0003 --threads 2
 pre=runs/perception/perception_cpu_appearance.pt
 ft() {  # name, extra finetune_perception arguments
   local name=$1; shift
@@ -63,5 +63,28 @@ runs=runs/finetune_e10
 mkdir -p "$runs"
 rosrun rope_learning_py train_perception --config "$cfg/perception_cpu.yaml" --data data/perception.h5 \
   --out "$pre" --init-checkpoint models/perception_cpu.pt \
-  --appearance --epochs 10 --learning-rate 0.0003 --threads 2
+  --appearance --appearance-basic --epochs 10 --learning-rate 0.0003 --threads 2
+ablation sigma4 temporal_sigma4 --sigma-px 4
+# Which factor of the real domain the pretraining fails on: the test sequences again (seed 6001,
+# the same states) with one factor hidden at a time, and all of them; runs/finetune_factors/.
+mkdir -p data/finetune/factors runs/finetune_factors
+factors=(arm distractors texture colours light shadow noise)
+data=(--data real=data/finetune/real_sequences_test.h5)
+for f in "${factors[@]}" all; do
+  list=$f; [ "$f" = all ] && list=$(IFS=,; echo "${factors[*]}")
+  file=data/finetune/factors/test_without_$f.h5
+  [ -e "$file" ] || rosrun panda_bullet_sim generate_dataset --kind dynamics --domain real --steps 20 --count 12 --shard-size 12 --seed 6001 --real-without "$list" --out "$file"
+  data+=(--data "without_$f=$file")
+done
+# The pretraining that answers it: 4 more epochs from the 10-epoch model with the augmentation's
+# independent rope and table colours and the wide arm, then the ablation from it (runs/finetune_colours/).
+pre=runs/perception/perception_cpu_colours.pt
+rosrun rope_learning_py train_perception --config "$cfg/perception_cpu.yaml" --data data/perception.h5 \
+  --out "$pre" --init-checkpoint runs/perception/perception_cpu_appearance_e10.pt \
+  --appearance --epochs 4 --learning-rate 0.00015 --threads 2
+rosrun rope_learning_py eval_factors "${data[@]}" --model plain=models/perception_cpu.pt \
+  --model appearance_e10=runs/perception/perception_cpu_appearance_e10.pt --model colours=$pre \
+  --out runs/finetune_factors --json | tee runs/finetune_factors/eval.json
+runs=runs/finetune_colours
+mkdir -p "$runs"
 ablation sigma4 temporal_sigma4 --sigma-px 4

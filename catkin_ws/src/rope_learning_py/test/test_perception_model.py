@@ -510,3 +510,16 @@ def test_rope_colours_stand_out_from_the_table():
     assert float(saturation.max()) <= 0.35 + 1e-6  # tables are greyish, as in the real domain
     dark = table.amax(-1).flatten() < 0.5
     assert 0.2 < float(dark.float().mean()) < 0.4  # three in ten
+
+
+def test_basic_appearance_draws_no_arm(monkeypatch):
+    import rope_learning.perception_data as data
+
+    calls = []
+    monkeypatch.setattr(data, "draw_arm", lambda *args: calls.append(args))
+    images = torch.full((16, 224, 224, 3), 250, dtype=torch.uint8)
+    images[:, 100:104, 40:180] = torch.tensor([220, 30, 30], dtype=torch.uint8)
+    data.appearance_batch(images, torch.Generator().manual_seed(0), scene=False)
+    assert not calls
+    data.appearance_batch(images, torch.Generator().manual_seed(0))
+    assert 4 <= len(calls) <= 14  # six in ten of 16

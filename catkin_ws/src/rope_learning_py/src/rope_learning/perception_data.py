@@ -191,7 +191,9 @@ def table_and_rope_colours(
     return table[:, None, None, :], chosen[:, None, None, :]
 
 
-def appearance_batch(images: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+def appearance_batch(
+    images: torch.Tensor, generator: torch.Generator, scene: bool = True
+) -> torch.Tensor:
     """Appearance changes that keep every label right, for pretraining a network that must later
     see other scenes than the plain renders: per image, with probability 0.7 the rope and the
     table recoloured independently (``table_and_rope_colours``), with probability 0.5 patches of
@@ -202,7 +204,8 @@ def appearance_batch(images: torch.Tensor, generator: torch.Generator) -> torch.
     the rope, which stays labelled, as under the arm), with probability 0.15 a light bar 8-16 px
     wide across the image, with probability 0.6 an arm (``draw_arm``: a wide light capsule from
     beyond the border, its end on the rope seven times in ten, over its soft shadow), and
-    Gaussian noise (sigma up to 0.04). uint8 in and out."""
+    Gaussian noise (sigma up to 0.04). ``scene`` False: no recolouring and no arm, the bar with
+    probability 0.3 (the augmentation before them, draw for draw). uint8 in and out."""
     import cv2
 
     count = len(images)
@@ -224,11 +227,12 @@ def appearance_batch(images: torch.Tensor, generator: torch.Generator) -> torch.
     # Rope and table recoloured independently, as the real domain draws them: the plain render's
     # green channel (1 on the white table, 30 / 255 on the red rope) is how much of each pixel is
     # rope, antialiased edges included.
-    ropeness = ((1.0 - base[..., 1:2]) / (1.0 - 30.0 / 255.0)).clamp(0.0, 1.0)
-    table_rgb, rope_rgb = table_and_rope_colours(count, generator)
-    recoloured = ropeness * rope_rgb + (1.0 - ropeness) * table_rgb
-    recolour = (torch.rand(count, generator=generator) < 0.7)[:, None, None, None]
-    base = torch.where(recolour, recoloured, base)
+    if scene:
+        ropeness = ((1.0 - base[..., 1:2]) / (1.0 - 30.0 / 255.0)).clamp(0.0, 1.0)
+        table_rgb, rope_rgb = table_and_rope_colours(count, generator)
+        recoloured = ropeness * rope_rgb + (1.0 - ropeness) * table_rgb
+        recolour = (torch.rand(count, generator=generator) < 0.7)[:, None, None, None]
+        base = torch.where(recolour, recoloured, base)
     second = uniform(0.0, 1.0, count, 1, 1, 3) * brightness
     two_tone = (torch.rand(count, generator=generator) < 0.5)[:, None, None, None]
     patches = smooth_field(10) > 0
@@ -261,9 +265,9 @@ def appearance_batch(images: torch.Tensor, generator: torch.Generator) -> torch.
             else:
                 corner = (centre[0] + size[0], centre[1] + size[1])
                 cv2.rectangle(image, centre, corner, colour, -1)
-        if rng.random() < 0.6:
+        if scene and rng.random() < 0.6:
             draw_arm(image, rope_pixels[index], rng)
-        if rng.random() < 0.15:
+        if rng.random() < (0.15 if scene else 0.3):
             ends = rng.integers(0, IMAGE_SIZE, 4)
             shade = int(rng.integers(200, 256))
             cv2.line(

@@ -68,6 +68,9 @@ class PerceptionTrainOptions:
     limit: int = 0  # 0: every image of the file; else its first ``limit`` (for tiny runs)
     augment: bool = True
     appearance: bool = False  # appearance_batch on top of the symmetries
+    # Its independent rope and table colours and wide arm; False: the augmentation before them
+    # (the pretraining of the first two finetuning ablations).
+    appearance_scene: bool = True
     grad_clip: float = 5.0
     # Teacher-forced refinement: besides the coarse head's own chain, the refinement steps also
     # start from the true chain moved by up to this error (metres, perturbed_coarse), their loss
@@ -277,7 +280,7 @@ def training_step(
     if options.augment:
         images, points = augment_batch(images, points, generator)
     if options.appearance:
-        images = appearance_batch(images, generator)
+        images = appearance_batch(images, generator, options.appearance_scene)
     batch = normalize_images(images.to(dev))
     if options.channels_last:
         batch = batch.contiguous(memory_format=torch.channels_last)
@@ -426,7 +429,7 @@ def train_perception(
             # The statistics of what the network is trained to see, not of the plain renders
             # alone: with plain-render statistics, eval-mode predictions on other scenes broke
             # (0.29 m RMS on real-domain frames, 0.16 m with their own statistics).
-            calibration = appearance_batch(calibration, generator)
+            calibration = appearance_batch(calibration, generator, options.appearance_scene)
         recalibrate_batch_norm(model, calibration)
         val_metrics = perception_metrics(predict(model, val.images), val.points, workspace)
         train_metrics = perception_metrics(predict(model, probe.images), probe.points, workspace)
