@@ -265,6 +265,10 @@ def test_finetune_and_evaluation_tools_end_to_end(sequences, tmp_path):
     result = json.loads(evaluated.stdout.strip().splitlines()[-1])
     assert [m["model"] for m in result["models"]] == ["pretrained", "finetuned"]
     assert result["models"][0]["rms_vs_first"] == 1.0
+    assert math.isfinite(result["truth_mean_image_loss"])
+    for row in result["models"]:
+        assert -1.0 <= row["loss_rms_spearman"] <= 1.0
+        assert 0.0 <= row["scores_below_truth"] <= 1.0
     for name in ("results.json", "table.md", "rms.png", "overlays.png"):
         assert (tmp_path / "eval" / name).stat().st_size > 100
     # eval_photo_perception on two drawn "photos" with masks, refined too.

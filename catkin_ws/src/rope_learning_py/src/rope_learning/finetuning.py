@@ -241,16 +241,22 @@ def per_image_loss(
 
 
 @torch.no_grad()
-def image_losses(
-    model: PerceptionNet, images: torch.Tensor, options: FinetuneOptions, batch_size: int = 48
+def points_losses(
+    images: torch.Tensor, points: torch.Tensor, options: FinetuneOptions, batch_size: int = 48
 ) -> torch.Tensor:
-    """L_i of the model's predictions (eval mode) for every image (N,)."""
-    points = predict(model, images, batch_size)
+    """L_i of given normalised points (N, 65, 2) on their images (N,), e.g. of the true states."""
     out = [
         per_image_loss(images[i : i + batch_size], points[i : i + batch_size], options)
         for i in range(0, len(images), batch_size)
     ]
     return torch.cat(out) if out else torch.empty(0)
+
+
+def image_losses(
+    model: PerceptionNet, images: torch.Tensor, options: FinetuneOptions, batch_size: int = 48
+) -> torch.Tensor:
+    """L_i of the model's predictions (eval mode) for every image (N,)."""
+    return points_losses(images, predict(model, images, batch_size), options, batch_size)
 
 
 def relaxed(threshold: float, factor: float) -> float:
@@ -517,6 +523,7 @@ __all__ = [
     "load_sequences",
     "per_image_loss",
     "photo_paths",
+    "points_losses",
     "relaxed",
     "split_photos",
     "to_pixels",
