@@ -245,6 +245,22 @@ def test_finetune_and_evaluation_tools_end_to_end(sequences, tmp_path):
     assert weights and stats
     assert all(torch.equal(before[k], after[k]) for k in weights)
     assert any(not torch.allclose(before[k], after[k]) for k in stats)
+    # --freeze-batch-norm: the other way round, the statistics stay and the weights move.
+    frozen_out = tmp_path / "frozen.pt"
+    frozen = rosrun(
+        "rope_learning_py",
+        "finetune_perception",
+        *common,
+        "--out",  # the last --out is the one taken
+        frozen_out,
+        "--freeze-batch-norm",
+        "--epochs",
+        1,
+    )
+    assert frozen.returncode == 0, frozen.stderr
+    after = torch.load(frozen_out, weights_only=True)["state_dict"]
+    assert all(torch.equal(before[k], after[k]) for k in stats)
+    assert any(not torch.equal(before[k], after[k]) for k in weights)
     # eval_finetune: one JSON line with both models, the table and plots.
     evaluated = rosrun(
         "rope_learning_py",

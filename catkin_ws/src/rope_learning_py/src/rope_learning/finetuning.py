@@ -30,7 +30,8 @@ by default) of the training samples' L_i under the pretrained network (eval mode
 of effective samples of an epoch (those that contributed anything) has not exceeded the best so far
 for ``relax_patience`` (2) epochs, the threshold is relaxed by ``relax_factor`` (0.98): a negative
 threshold is multiplied by it (towards 0, admitting more), a positive one divided. Adam. Batch
-norm is recalibrated on the training images after every epoch (as in pretraining). The true states
+norm is recalibrated on the training images after every epoch (as in pretraining), unless
+``freeze_batch_norm`` keeps the pretrained statistics throughout. The true states
 of simulated sequences are used for the validation curve only, never in training.
 """
 
@@ -86,6 +87,11 @@ class FinetuneOptions:
     # zigzags. Finetuning uses the unclipped gradient; the curriculum keeps the occluded frames out.
     clip_occlusion: bool = False
     augment: bool = True  # the same symmetry of the square for both frames of a pair
+    # The batch norms keep the pretrained network's statistics: eval mode through the forward
+    # passes of training, and no recalibration after an epoch (the batch_norm mode then changes
+    # nothing). After a pretraining whose statistics came from augmented images like the target
+    # scenes, recalibrating on the 630 training frames cost 28 % of the test RMS.
+    freeze_batch_norm: bool = False
     grad_clip: float = 5.0
     seed: int = 0
     threads: int = 0
@@ -399,6 +405,10 @@ def finetune_perception(
     steps = math.ceil(len(train.units) / per_batch)
     for epoch in range(start_epoch, options.epochs):
         model.train()
+        if options.freeze_batch_norm:
+            for module in model.modules():
+                if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
+                    module.eval()
         generator = torch.Generator().manual_seed(options.seed * 1000 + epoch)
         order = torch.randperm(len(train.units), generator=generator).tolist()
         totals = {"effective": 0, "below": 0, "temporal": 0, "loss_sum": 0.0}
@@ -446,9 +456,9 @@ def finetune_perception(
                 torch.nn.utils.clip_grad_norm_(model.parameters(), options.grad_clip)
             optimizer.step()
             bar.set_postfix(effective=totals["effective"], threshold=f"{threshold:.3f}")
-        recalibrate_batch_norm(
-            model, train.images[torch.randperm(len(train), generator=generator)[:1600]]
-        )
+        calibration = torch.randperm(len(train), generator=generator)[:1600]
+        if not options.freeze_batch_norm:
+            recalibrate_batch_norm(model, train.images[calibration])
         entry: dict[str, float] = {
             "epoch": epoch + 1,
             "threshold": threshold,
