@@ -88,3 +88,10 @@ rosrun rope_learning_py eval_factors "${data[@]}" --model plain=models/perceptio
 runs=runs/finetune_colours
 mkdir -p "$runs"
 ablation sigma4 temporal_sigma4 --sigma-px 4
+# Two of its variants again with the pretrained batch-norm statistics kept (--freeze-batch-norm):
+# runs/finetune_colours_frozen/.
+runs=runs/finetune_colours_frozen
+mkdir -p "$runs"
+ft curriculum_temporal "${seq[@]}" --freeze-batch-norm & ft temporal_sigma4 "${seq[@]}" --sigma-px 4 --freeze-batch-norm & wait
+rosrun rope_learning_py eval_finetune --data data/finetune/real_sequences_test.h5 --out "$runs/eval" --model "pretrained=$pre" \
+  --model "curriculum_temporal=$runs/curriculum_temporal.pt" --model "sigma4=$runs/temporal_sigma4.pt" --json | tee "$runs/eval.json"

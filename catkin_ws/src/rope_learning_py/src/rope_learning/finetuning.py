@@ -89,8 +89,9 @@ class FinetuneOptions:
     augment: bool = True  # the same symmetry of the square for both frames of a pair
     # The batch norms keep the pretrained network's statistics: eval mode through the forward
     # passes of training, and no recalibration after an epoch (the batch_norm mode then changes
-    # nothing). After a pretraining whose statistics came from augmented images like the target
-    # scenes, recalibrating on the 630 training frames cost 28 % of the test RMS.
+    # nothing). Tried because recalibrating on the 630 training frames cost the recoloured
+    # pretraining 28 % of its test RMS; frozen, the weights drift from the statistics and it was
+    # worse still (README, the ablation from the recoloured pretraining).
     freeze_batch_norm: bool = False
     grad_clip: float = 5.0
     seed: int = 0
