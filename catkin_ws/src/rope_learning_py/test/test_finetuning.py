@@ -142,10 +142,8 @@ def test_photo_split_holds_back_every_fifth(tmp_path):
         photo_paths(tmp_path / "nowhere")
 
 
-@pytest.fixture(scope="module")
-def sequences(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("seq")
-    out = folder / "real.h5"
+def real_sequences(out: pathlib.Path, seed: int, *extra) -> pathlib.Path:
+    """Three real-domain sequences of three actions (generate_dataset, more arguments ``extra``)."""
     result = rosrun(
         "panda_bullet_sim",
         "generate_dataset",
@@ -158,12 +156,18 @@ def sequences(tmp_path_factory):
         "--steps",
         3,
         "--seed",
-        11,
+        seed,
         "--out",
         out,
+        *extra,
     )
     assert result.returncode == 0, result.stderr
     return out
+
+
+@pytest.fixture(scope="module")
+def sequences(tmp_path_factory):
+    return real_sequences(tmp_path_factory.mktemp("seq") / "real.h5", 11)
 
 
 def test_sequences_load_as_frames_and_neighbouring_pairs(sequences, tmp_path):
@@ -335,44 +339,8 @@ def test_finetune_and_evaluation_tools_end_to_end(sequences, tmp_path):
 
 
 def test_eval_factors_compares_the_same_states_with_a_factor_hidden(sequences, tmp_path):
-    hidden = tmp_path / "no_arm.h5"
-    made = rosrun(
-        "panda_bullet_sim",
-        "generate_dataset",
-        "--kind",
-        "dynamics",
-        "--domain",
-        "real",
-        "--count",
-        3,
-        "--steps",
-        3,
-        "--seed",
-        11,
-        "--real-without",
-        "arm,colours",
-        "--out",
-        hidden,
-    )
-    assert made.returncode == 0, made.stderr
-    other = tmp_path / "other.h5"
-    made = rosrun(
-        "panda_bullet_sim",
-        "generate_dataset",
-        "--kind",
-        "dynamics",
-        "--domain",
-        "real",
-        "--count",
-        3,
-        "--steps",
-        3,
-        "--seed",
-        12,
-        "--out",
-        other,
-    )
-    assert made.returncode == 0, made.stderr
+    hidden = real_sequences(tmp_path / "no_arm.h5", 11, "--real-without", "arm,colours")
+    other = real_sequences(tmp_path / "other.h5", 12)
     result = rosrun(
         "rope_learning_py",
         "eval_factors",
