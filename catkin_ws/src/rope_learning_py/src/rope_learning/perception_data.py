@@ -221,7 +221,8 @@ def appearance_batch(
         return field[:, 0, :, :, None]  # (B, H, W, 1)
 
     rope = (images[..., 0].int() - images[..., 1].int() > 60)[..., None]  # (B, H, W, 1)
-    rope_pixels = [np.argwhere(m[..., 0].numpy())[:, ::-1] for m in rope]  # (u, v) each
+    # (u, v) of each image's rope pixels, where the arm's end is put
+    rope_pixels = [np.argwhere(m[..., 0].numpy())[:, ::-1] for m in rope] if scene else []
     base = images.float() / 255.0
     brightness = base[..., :1]
     # Rope and table recoloured independently, as the real domain draws them: the plain render's
