@@ -22,6 +22,8 @@ from rope_learning.finetuning import (
     photo_paths,
     relaxed,
     split_photos,
+    to_normalized,
+    to_pixels,
 )
 
 MODEL = pathlib.Path(__file__).resolve().parents[4] / "models" / "perception_cpu.pt"
@@ -44,7 +46,14 @@ def draw(points: np.ndarray) -> np.ndarray:
 
 
 def to_normalised(points_px: np.ndarray) -> torch.Tensor:
-    return torch.from_numpy((2.0 * points_px + 1.0) / 224.0 - 1.0).float()[None]
+    return to_normalized(torch.from_numpy(points_px)).float()[None]
+
+
+def test_pixels_and_normalised_coordinates_invert():
+    corners = torch.tensor([[-1.0, -1.0], [1.0, 1.0], [0.0, 0.5]], dtype=torch.float64)
+    expected = torch.tensor([[-0.5, -0.5], [223.5, 223.5]], dtype=torch.float64)
+    torch.testing.assert_close(to_pixels(corners)[:2], expected)
+    torch.testing.assert_close(to_normalized(to_pixels(corners)), corners)
 
 
 def test_the_per_image_loss_is_per_rendered_pixel_and_prefers_the_rope():
@@ -279,16 +288,29 @@ def test_finetune_and_evaluation_tools_end_to_end(sequences, tmp_path):
         tmp_path / "eval",
         "--overlays",
         2,
+        "--refine",
         "--json",
     )
     assert evaluated.returncode == 0, evaluated.stderr
     result = json.loads(evaluated.stdout.strip().splitlines()[-1])
-    assert [m["model"] for m in result["models"]] == ["pretrained", "finetuned"]
-    assert result["models"][0]["rms_vs_first"] == 1.0
+    rows = result["models"]
+    assert [m["model"] for m in rows] == [
+        "pretrained",
+        "pretrained+refine",
+        "finetuned",
+        "finetuned+refine",
+    ]
+    assert [m["refined"] for m in rows] == [False, True, False, True]
+    assert rows[0]["rms_vs_first"] == 1.0
+    assert rows[1]["rms_m"] != rows[0]["rms_m"]  # refine_image moved the chains
     assert math.isfinite(result["truth_mean_image_loss"])
     for row in result["models"]:
         assert -1.0 <= row["loss_rms_spearman"] <= 1.0
         assert 0.0 <= row["scores_below_truth"] <= 1.0
+        # A curve's distance to the other is at most its points' distances to their partners.
+        assert 0.0 <= row["off_rope_m"] <= row["max_dev_m"]
+        assert 0.0 <= row["missed_m"] <= row["max_dev_m"]
+        assert row["length_ratio_median"] > 0.0
     for name in ("results.json", "table.md", "rms.png", "overlays.png"):
         assert (tmp_path / "eval" / name).stat().st_size > 100
     # eval_photo_perception on two drawn "photos" with masks, refined too.
@@ -364,7 +386,7 @@ def test_eval_factors_compares_the_same_states_with_a_factor_hidden(sequences, t
     for name in ("results.json", "table.md", "factors.png"):
         assert (tmp_path / "factors" / name).stat().st_size > 100
     bad = rosrun("rope_learning_py", "eval_factors", "--data", sequences, "--model", f"p={MODEL}")
-    assert bad.returncode == 2 and "expected NAME=FILE" in bad.stderr
+    assert bad.returncode == 2 and "expected LABEL=TEST.h5" in bad.stderr
     missing = rosrun(
         "rope_learning_py",
         "eval_factors",

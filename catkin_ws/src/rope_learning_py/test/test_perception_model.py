@@ -39,6 +39,7 @@ from rope_learning.perception_model import (
 )
 from rope_learning.perception_training import (
     CHECKPOINT_KIND,
+    curve_errors_m,
     load_perception_model,
     perception_metrics,
     predict,
@@ -197,6 +198,36 @@ def test_direction_agnostic_loss_is_symmetric_and_zero_for_either_ordering(point
     shifted = perception_metrics(truth + torch.tensor([0.02, 0.0]), truth, 1.0)
     assert math.isclose(shifted["rms_m"], 0.01, rel_tol=1e-4)
     assert math.isclose(shifted["mean_dev_m"], 0.01, rel_tol=1e-4)
+
+
+def wave(u: torch.Tensor) -> torch.Tensor:
+    """Points of one curve, y = 0.3 sin(3x), at the parameters u (x) in [-0.5, 0.5]."""
+    return torch.stack([u, 0.3 * torch.sin(3 * u)], -1)[None]
+
+
+def test_curve_errors_ignore_where_along_the_rope_the_points_lie():
+    truth = wave(torch.linspace(-0.5, 0.5, 65))
+    same = curve_errors_m(truth.flip(1), truth, 1.0)
+    assert float(same["off_rope_m"]) < 1e-6 and float(same["missed_m"]) < 1e-6
+    assert math.isclose(float(same["length_ratio"]), 1.0, rel_tol=1e-6)
+    # The same curve with its points bunched towards one end: 6 cm of point RMS, no curve error.
+    slid = wave(torch.linspace(0, 1, 65) ** 1.5 - 0.5)
+    assert perception_metrics(slid, truth, 1.0)["rms_m"] > 0.05
+    errors = curve_errors_m(slid, truth, 1.0)
+    assert float(errors["off_rope_m"]) < 1e-4 and float(errors["missed_m"]) < 1e-4
+    # Half the rope: on it, but a quarter of its length (in the mean) away from the other half.
+    half = curve_errors_m(wave(torch.linspace(-0.5, 0.0, 65)), truth, 1.0)
+    assert float(half["off_rope_m"]) < 1e-4
+    assert 0.05 < float(half["missed_m"]) < 0.15
+    assert math.isclose(float(half["length_ratio"]), 0.5, rel_tol=1e-3)
+    # A straight rope and a chain 2 cm beside it (0.02 normalised units in a 2 m workspace), per
+    # image of a batch.
+    straight = wave(torch.linspace(-0.5, 0.5, 65)) * torch.tensor([1.0, 0.0])
+    batch = torch.cat([straight, straight + torch.tensor([0.0, 0.02])])
+    beside = curve_errors_m(batch, torch.cat([straight, straight]), 2.0, chunk=1)
+    torch.testing.assert_close(beside["off_rope_m"], torch.tensor([0.0, 0.02]), atol=1e-6, rtol=0.0)
+    with pytest.raises(ValueError, match=r"\(1, 65, 2\) and \(1, 33, 2\)"):
+        curve_errors_m(truth, subsample(truth, 33), 1.0)
 
 
 def test_coarse_loss_weight_is_a_weighted_mean_of_the_levels():

@@ -230,6 +230,11 @@ def to_pixels(points: torch.Tensor) -> torch.Tensor:
     return ((points + 1.0) * IMAGE_SIZE - 1.0) / 2.0
 
 
+def to_normalized(pixels: torch.Tensor) -> torch.Tensor:
+    """Pixels of the 224 x 224 image -> normalised image coordinates (the inverse of to_pixels)."""
+    return (2.0 * pixels + 1.0) / IMAGE_SIZE - 1.0
+
+
 def per_image_loss(
     images: torch.Tensor, points: torch.Tensor, options: FinetuneOptions
 ) -> torch.Tensor:
@@ -537,5 +542,6 @@ __all__ = [
     "points_losses",
     "relaxed",
     "split_photos",
+    "to_normalized",
     "to_pixels",
 ]

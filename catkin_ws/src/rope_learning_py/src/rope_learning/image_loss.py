@@ -64,7 +64,7 @@ def _as_float_images(images: torch.Tensor) -> torch.Tensor:
     return images
 
 
-def _segment_distance2(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+def segment_distance2(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Squared distance from points p (..., 2) to segments a-b (..., 2), broadcasting."""
     e = b - a
     len2 = (e * e).sum(-1)
@@ -245,7 +245,7 @@ def _windowed_loss(images, points, options: ImageLossOptions, models, radius: fl
             (pix[..., 0] >= 0) & (pix[..., 0] < width) & (pix[..., 1] >= 0) & (pix[..., 1] < height)
         )
         flat = pix[..., 1].clamp(0, height - 1) * width + pix[..., 0].clamp(0, width - 1)
-        d2 = _segment_distance2(pix.to(points.dtype), a.unsqueeze(2), b.unsqueeze(2))  # (B, S, K)
+        d2 = segment_distance2(pix.to(points.dtype), a.unsqueeze(2), b.unsqueeze(2))  # (B, S, K)
         in_band = inside & (d2 < radius * radius)
         d2_band = torch.where(in_band, d2, torch.full_like(d2, math.inf))
         best = torch.full((bsz, height * width), math.inf, dtype=d2.dtype, device=d2.device)
@@ -278,7 +278,7 @@ def _windowed_loss(images, points, options: ImageLossOptions, models, radius: fl
         kept_pix = pix.view(bsz, -1, 2).gather(1, order.unsqueeze(-1).expand(-1, -1, 2))
         kept_segment = (order // grid.shape[0]).unsqueeze(-1).expand(-1, -1, 2)
         del pix, inside, flat, d2, in_band, d2_band, best, is_min, first, winner
-    d2_kept = _segment_distance2(
+    d2_kept = segment_distance2(
         kept_pix.to(points.dtype), a.gather(1, kept_segment), b.gather(1, kept_segment)
     )
     p = torch.exp(-d2_kept / options.sigma_px**2)
@@ -302,7 +302,7 @@ def image_loss_dense(
         indexing="ij",
     )
     pix = torch.stack([u, v], -1).view(1, -1, 1, 2)  # (1, HW, 1, 2)
-    d2 = _segment_distance2(pix, points[:, None, :-1], points[:, None, 1:])  # (B, HW, S)
+    d2 = segment_distance2(pix, points[:, None, :-1], points[:, None, 1:])  # (B, HW, S)
     dmin, _ = d2.min(dim=-1)  # first index on ties
     mask = (dmin < radius * radius).to(images.dtype)
     p = torch.exp(-dmin / options.sigma_px**2)

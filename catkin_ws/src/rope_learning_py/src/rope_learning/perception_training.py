@@ -31,6 +31,7 @@ from rope_learning.checkpoints import (
     read_checkpoint,
     save_checkpoint,
 )
+from rope_learning.image_loss import segment_distance2
 from rope_learning.perception_data import (
     PerceptionData,
     appearance_batch,
@@ -227,12 +228,65 @@ def point_errors_m(
 def perception_metrics(
     predicted: torch.Tensor, truth: torch.Tensor, workspace_m: float
 ) -> dict[str, float]:
-    errors = point_errors_m(predicted, truth, workspace_m)
+    return error_metrics(point_errors_m(predicted, truth, workspace_m))
+
+
+def error_metrics(errors: torch.Tensor) -> dict[str, float]:
+    """Table I's metrics of point errors (N, 65) in metres: the RMS, the mean and the maximum
+    deviation (each per image, averaged over the images)."""
     return {
         "rms_m": float(errors.pow(2).mean().sqrt()),
         "mean_dev_m": float(errors.mean(1).mean()),
         "max_dev_m": float(errors.max(1).values.mean()),
         "images": len(errors),
+    }
+
+
+def curve_errors_m(
+    predicted: torch.Tensor,
+    truth: torch.Tensor,
+    workspace_m: float,
+    samples_per_segment: int = 8,
+    chunk: int = 64,
+) -> dict[str, torch.Tensor]:
+    """Errors that do not depend on where along the rope the points lie, per image (N,), for
+    chains (N, K, 2) in normalised coordinates: ``off_rope_m``, the mean distance from the
+    predicted chain to the true one (how far the prediction lies off the rope); ``missed_m``, the
+    mean distance from the true chain to the predicted one (how much of the rope it leaves out);
+    both in metres, each curve sampled ``samples_per_segment`` times per segment and measured to
+    the other's polyline; and ``length_ratio``, the predicted chain's length over the true one's.
+    A chain on the rope with its points slid along it scores 0 and 0 where the point RMS does not;
+    one on half the rope scores 0 off the rope and a length ratio of 0.5."""
+    if predicted.shape != truth.shape or predicted.dim() != 3 or predicted.shape[-1] != 2:
+        raise ValueError(
+            f"chains have shapes {tuple(predicted.shape)} and {tuple(truth.shape)}, "
+            "expected the same (N, K >= 2, 2)"
+        )
+    t = torch.arange(samples_per_segment, dtype=predicted.dtype) / samples_per_segment
+
+    def dense(chain):
+        a, b = chain[:, :-1, None], chain[:, 1:, None]
+        inner = (a + t.view(1, 1, -1, 1) * (b - a)).flatten(1, 2)
+        return torch.cat([inner, chain[:, -1:]], 1)
+
+    def to_polyline(points, chain):
+        d2 = segment_distance2(points[:, :, None], chain[:, None, :-1], chain[:, None, 1:])
+        return d2.amin(2).clamp(min=0.0).sqrt().mean(1)
+
+    off, missed = [], []
+    for first in range(0, len(predicted), chunk):
+        p, q = predicted[first : first + chunk], truth[first : first + chunk].to(predicted.dtype)
+        off.append(to_polyline(dense(p), q))
+        missed.append(to_polyline(dense(q), p))
+    scale = workspace_m / 2.0
+
+    def length(chain):
+        return (chain[:, 1:] - chain[:, :-1]).norm(dim=-1).sum(1)
+
+    return {
+        "off_rope_m": torch.cat(off) * scale,
+        "missed_m": torch.cat(missed) * scale,
+        "length_ratio": length(predicted) / length(truth.to(predicted.dtype)).clamp(min=1e-12),
     }
 
 
@@ -480,6 +534,8 @@ __all__ = [
     "PerceptionData",
     "PerceptionTrainOptions",
     "build_perception_model",
+    "curve_errors_m",
+    "error_metrics",
     "load_perception_model",
     "perception_metrics",
     "point_errors_m",
