@@ -95,3 +95,8 @@ mkdir -p "$runs"
 ft curriculum_temporal "${seq[@]}" --freeze-batch-norm & ft temporal_sigma4 "${seq[@]}" --sigma-px 4 --freeze-batch-norm & wait
 rosrun rope_learning_py eval_finetune --data data/finetune/real_sequences_test.h5 --out "$runs/eval" --model "pretrained=$pre" \
   --model "curriculum_temporal=$runs/curriculum_temporal.pt" --model "sigma4=$runs/temporal_sigma4.pt" --json | tee "$runs/eval.json"
+# Where the image loss's nearest minimum lies: three of the recoloured ablation's models with their
+# predictions also refined by refine_image (rows NAME+refine): runs/finetune_colours/eval_refine/.
+runs=runs/finetune_colours
+rosrun rope_learning_py eval_finetune --data data/finetune/real_sequences_test.h5 --out "$runs/eval_refine" --model "pretrained=$pre" \
+  --model "curriculum_temporal=$runs/curriculum_temporal.pt" --model "sigma4=$runs/temporal_sigma4.pt" --refine --json | tee "$runs/eval_refine.json"
