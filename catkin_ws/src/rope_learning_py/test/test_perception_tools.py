@@ -218,9 +218,12 @@ def test_eval_prints_one_json_line_and_writes_overlays(trained, dataset, tmp_pat
         0 < metrics["mean_dev_m"] <= metrics["rms_m"] * 1.5
         and metrics["max_dev_m"] >= metrics["mean_dev_m"]
     )
+    for key in ("off_rope_m", "missed_m"):  # curves, at most the points' distances to partners
+        assert 0.0 <= metrics[key] <= metrics["max_dev_m"]
+    assert metrics["length_ratio_median"] > 0.0
     assert len(list((tmp_path / "ov").glob("overlay_*.png"))) == 3
     text = rosrun("rope_learning_py", "eval_perception", "--checkpoint", out, "--data", dataset)
-    assert text.returncode == 0 and "RMS" in text.stdout
+    assert text.returncode == 0 and "RMS" in text.stdout and "off the rope" in text.stdout
     bad = rosrun("rope_learning_py", "eval_perception", "--checkpoint", dataset, "--data", dataset)
     assert bad.returncode == 1 and "cannot be read" in bad.stderr
 
