@@ -385,6 +385,16 @@ def subsample(points: torch.Tensor, count: int) -> torch.Tensor:
     return points[:, ::step]
 
 
+def interpolate_chain(chain: torch.Tensor, count: int = 65) -> torch.Tensor:
+    """A chain (B, n, 2) linearly interpolated to ``count`` points evenly along its segments
+    (``count`` = (n - 1) k + 1 keeps every point and puts k - 1 more on each segment)."""
+    n = chain.shape[1]
+    position = torch.linspace(0, n - 1, count)
+    low = position.floor().long().clamp(max=n - 2)
+    weight = (position - low)[None, :, None]
+    return chain[:, low] * (1 - weight) + chain[:, low + 1] * weight
+
+
 def direction_agnostic_sq(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """Per sample, the mean squared point distance under the better of the two orderings (B,)."""
     forward = ((predicted - target) ** 2).sum(-1).mean(-1)
@@ -505,6 +515,7 @@ __all__ = [
     "direction_agnostic_distance",
     "direction_agnostic_sq",
     "image_to_region",
+    "interpolate_chain",
     "levels_loss",
     "load_backbone_weights",
     "merge_segments",

@@ -45,6 +45,7 @@ from rope_learning.perception_model import (
     POINT_LOSSES,
     PerceptionNet,
     aux_loss,
+    interpolate_chain,
     levels_loss,
     load_backbone_weights,
     normalize_images,
@@ -262,12 +263,7 @@ def curve_errors_m(
             f"chains have shapes {tuple(predicted.shape)} and {tuple(truth.shape)}, "
             "expected the same (N, K >= 2, 2)"
         )
-    t = torch.arange(samples_per_segment, dtype=predicted.dtype) / samples_per_segment
-
-    def dense(chain):
-        a, b = chain[:, :-1, None], chain[:, 1:, None]
-        inner = (a + t.view(1, 1, -1, 1) * (b - a)).flatten(1, 2)
-        return torch.cat([inner, chain[:, -1:]], 1)
+    count = (predicted.shape[1] - 1) * samples_per_segment + 1
 
     def to_polyline(points, chain):
         d2 = segment_distance2(points[:, :, None], chain[:, None, :-1], chain[:, None, 1:])
@@ -276,8 +272,8 @@ def curve_errors_m(
     off, missed = [], []
     for first in range(0, len(predicted), chunk):
         p, q = predicted[first : first + chunk], truth[first : first + chunk].to(predicted.dtype)
-        off.append(to_polyline(dense(p), q))
-        missed.append(to_polyline(dense(q), p))
+        off.append(to_polyline(interpolate_chain(p, count), q))
+        missed.append(to_polyline(interpolate_chain(q, count), p))
     scale = workspace_m / 2.0
 
     def length(chain):
