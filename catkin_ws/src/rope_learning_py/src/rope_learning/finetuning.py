@@ -462,8 +462,8 @@ def finetune_perception(
                 torch.nn.utils.clip_grad_norm_(model.parameters(), options.grad_clip)
             optimizer.step()
             bar.set_postfix(effective=totals["effective"], threshold=f"{threshold:.3f}")
-        calibration = torch.randperm(len(train), generator=generator)[:1600]
         if not options.freeze_batch_norm:
+            calibration = torch.randperm(len(train), generator=generator)[:1600]
             recalibrate_batch_norm(model, train.images[calibration])
         entry: dict[str, float] = {
             "epoch": epoch + 1,

@@ -286,6 +286,19 @@ def curve_errors_m(
     }
 
 
+def curve_metrics(
+    predicted: torch.Tensor, truth: torch.Tensor, workspace_m: float
+) -> dict[str, float]:
+    """``curve_errors_m`` over the images: the mean distances off the rope and of the rope
+    missed (metres) and the median length ratio."""
+    curves = curve_errors_m(predicted, truth, workspace_m)
+    return {
+        "off_rope_m": float(curves["off_rope_m"].mean()),
+        "missed_m": float(curves["missed_m"].mean()),
+        "length_ratio_median": float(curves["length_ratio"].median()),
+    }
+
+
 def plot_history(history: list[dict[str, float]], path: pathlib.Path, title: str) -> None:
     import matplotlib
 
@@ -531,6 +544,7 @@ __all__ = [
     "PerceptionTrainOptions",
     "build_perception_model",
     "curve_errors_m",
+    "curve_metrics",
     "error_metrics",
     "load_perception_model",
     "perception_metrics",
