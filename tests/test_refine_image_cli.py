@@ -6,6 +6,9 @@ import subprocess
 
 import cv2
 import numpy as np
+import torch
+
+from rope_learning.image_loss import segment_distance2
 
 
 def run(*args):
@@ -26,11 +29,9 @@ def make_case(tmp_path):
 
 
 def distance_to(points, polyline):
-    a, b = polyline[None, :-1], polyline[None, 1:]
-    e = b - a
-    p = points[:, None]
-    t = np.clip(((p - a) * e).sum(-1) / (e * e).sum(-1), 0, 1)
-    return np.linalg.norm(p - (a + t[..., None] * e), axis=-1).min(1)
+    """Each point's distance (pixels) to the polyline."""
+    p, line = torch.as_tensor(points)[:, None], torch.as_tensor(polyline)
+    return segment_distance2(p, line[None, :-1], line[None, 1:]).amin(1).sqrt().numpy()
 
 
 def test_refines_a_few_points_into_65_on_the_rope(tmp_path):

@@ -141,6 +141,16 @@ def test_tools_refuse_bad_input_with_a_message(dataset, trained, tmp_path):
     assert result.returncode == 1 and "horizon is 50, expected 1..5" in result.stderr
     result = rosrun(
         "rope_learning_py",
+        "eval_dynamics",
+        "--checkpoint",
+        f"net={trained[0]}",
+        f"net={trained[0]}",
+        "--data",
+        dataset,
+    )
+    assert result.returncode == 2 and "--checkpoint: two are named 'net'" in result.stderr
+    result = rosrun(
+        "rope_learning_py",
         "train_dynamics",
         "--data",
         tmp_path / "none.h5",

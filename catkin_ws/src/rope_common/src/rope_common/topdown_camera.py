@@ -45,8 +45,14 @@ class TopDownCamera:
         half = self.workspace_m / 2.0
         return -_swap_xy(n) * half
 
+    def normalized_to_pixel(self, n):
+        return ((n + 1.0) * self.size_px - 1.0) / 2.0
+
+    def pixel_to_normalized(self, uv):
+        return (2.0 * uv + 1.0) / self.size_px - 1.0
+
     def table_to_pixel(self, xy_m):
-        return ((self.table_to_normalized(xy_m) + 1.0) * self.size_px - 1.0) / 2.0
+        return self.normalized_to_pixel(self.table_to_normalized(xy_m))
 
     def pixel_to_table(self, uv):
-        return self.normalized_to_table((2.0 * uv + 1.0) / self.size_px - 1.0)
+        return self.normalized_to_table(self.pixel_to_normalized(uv))

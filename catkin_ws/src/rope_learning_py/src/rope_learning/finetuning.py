@@ -225,14 +225,17 @@ def concatenate(parts: list[UnlabelledData]) -> UnlabelledData:
     )
 
 
+_IMAGE_CAMERA = TopDownCamera(1.0, IMAGE_SIZE)  # the pixel rule only: it ignores the workspace
+
+
 def to_pixels(points: torch.Tensor) -> torch.Tensor:
     """Normalised image coordinates -> pixels of the 224 x 224 image (TopDownCamera's rule)."""
-    return ((points + 1.0) * IMAGE_SIZE - 1.0) / 2.0
+    return _IMAGE_CAMERA.normalized_to_pixel(points)
 
 
 def to_normalized(pixels: torch.Tensor) -> torch.Tensor:
     """Pixels of the 224 x 224 image -> normalised image coordinates (the inverse of to_pixels)."""
-    return (2.0 * pixels + 1.0) / IMAGE_SIZE - 1.0
+    return _IMAGE_CAMERA.pixel_to_normalized(pixels)
 
 
 def per_image_loss(
