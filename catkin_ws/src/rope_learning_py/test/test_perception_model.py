@@ -28,6 +28,7 @@ from rope_learning.perception_model import (
     direction_agnostic_distance,
     direction_agnostic_sq,
     image_to_region,
+    interpolate_chain,
     levels_loss,
     load_backbone_weights,
     merge_segments,
@@ -41,8 +42,10 @@ from rope_learning.perception_training import (
     CHECKPOINT_KIND,
     curve_errors_m,
     load_perception_model,
+    metrics_by_crossings,
     perception_metrics,
     predict,
+    self_crossings,
     symmetric_median,
 )
 
@@ -203,6 +206,32 @@ def test_direction_agnostic_loss_is_symmetric_and_zero_for_either_ordering(point
 def wave(u: torch.Tensor) -> torch.Tensor:
     """Points of one curve, y = 0.3 sin(3x), at the parameters u (x) in [-0.5, 0.5]."""
     return torch.stack([u, 0.3 * torch.sin(3 * u)], -1)[None]
+
+
+def test_self_crossings_count_where_a_chain_crosses_itself():
+    s = torch.linspace(0.0, 1.0, 65)
+    straight = torch.stack([s - 0.5, 0.2 * s], -1)
+    # The letter alpha: the chain turns back and crosses its first stretch once; a zigzag
+    # across it crosses twice (neither crossing where the chain has a point: one there would
+    # count more than once).
+    one_loop = interpolate_chain(
+        torch.tensor([[[-0.5, 0.0], [0.3, 0.0], [0.3, 0.3], [0.013, 0.3], [0.013, -0.29]]]), 65
+    )[0]
+    two_loops = interpolate_chain(
+        torch.tensor([[[-0.5, 0.0], [0.47, 0.0], [0.4, 0.3], [0.3, -0.25], [0.2, 0.35]]]), 65
+    )[0]
+    # A hairpin whose strands run 0.01 apart and never meet: no crossing.
+    hairpin = torch.cat([straight[:33], straight[32:].flip(0)[1:] + torch.tensor([0.0, 0.01])])
+    counts = self_crossings(torch.stack([straight, one_loop, two_loops, hairpin]))
+    assert counts.tolist() == [0, 1, 2, 0]
+    assert self_crossings(torch.stack([one_loop.flip(0)])).tolist() == [1]  # either ordering
+
+    errors = torch.tensor([[0.01] * 65, [0.03] * 65, [0.05] * 65])
+    truth = torch.stack([straight, one_loop, straight])
+    groups = metrics_by_crossings(errors, truth)
+    assert [(g["crossings"], g["images"]) for g in groups] == [("0", 2), ("1", 1)]
+    assert groups[0]["rms_m"] == pytest.approx(math.sqrt((0.01**2 + 0.05**2) / 2))
+    assert groups[1]["rms_m"] == pytest.approx(0.03)
 
 
 def test_curve_errors_ignore_where_along_the_rope_the_points_lie():

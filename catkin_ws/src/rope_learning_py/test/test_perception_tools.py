@@ -3,6 +3,7 @@ dataset made by the real simulator (generate_dataset): files, cards, resume, JSO
 errors with a non-zero exit."""
 
 import json
+import math
 
 import cv2
 import numpy as np
@@ -221,9 +222,16 @@ def test_eval_prints_one_json_line_and_writes_overlays(trained, dataset, tmp_pat
     for key in ("off_rope_m", "missed_m"):  # curves, at most the points' distances to partners
         assert 0.0 <= metrics[key] <= metrics["max_dev_m"]
     assert metrics["length_ratio_median"] > 0.0
+    groups = metrics["by_crossings"]  # every image in one group, whose errors are the images'
+    assert sum(g["images"] for g in groups) == 24
+    assert {g["crossings"] for g in groups} <= {"0", "1", "2", "3+"}
+    assert math.isclose(
+        sum(g["images"] * g["rms_m"] ** 2 for g in groups) / 24, metrics["rms_m"] ** 2, rel_tol=1e-5
+    )
     assert len(list((tmp_path / "ov").glob("overlay_*.png"))) == 3
     text = rosrun("rope_learning_py", "eval_perception", "--checkpoint", out, "--data", dataset)
     assert text.returncode == 0 and "RMS" in text.stdout and "off the rope" in text.stdout
+    assert "true rope crossing itself" in text.stdout
     bad = rosrun("rope_learning_py", "eval_perception", "--checkpoint", dataset, "--data", dataset)
     assert bad.returncode == 1 and "cannot be read" in bad.stderr
 

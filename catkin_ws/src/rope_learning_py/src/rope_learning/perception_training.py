@@ -299,6 +299,43 @@ def curve_metrics(
     }
 
 
+def self_crossings(chains: torch.Tensor) -> torch.Tensor:
+    """How many times each chain (N, K, 2) crosses itself (N,): the pairs of segments that are
+    not neighbours and meet (a crossing exactly at a point of the chain is counted for every
+    pair of segments that meet there)."""
+    a, b = chains[:, :-1], chains[:, 1:]
+    e = b - a  # (N, S, 2)
+
+    def cross(u, v):
+        return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+    # Segment i against segment j: a_i + t e_i = a_j + u e_j with t and u in [0, 1].
+    rel = a[:, None, :, :] - a[:, :, None, :]  # a_j - a_i, (N, S_i, S_j, 2)
+    denominator = cross(e[:, :, None], e[:, None, :])
+    parallel = denominator.abs() < 1e-12
+    safe = torch.where(parallel, torch.ones_like(denominator), denominator)
+    t = cross(rel, e[:, None, :]) / safe
+    u = cross(rel, e[:, :, None]) / safe
+    hit = ~parallel & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+    count = e.shape[1]
+    apart = torch.triu(torch.ones(count, count, dtype=torch.bool, device=chains.device), 2)
+    return (hit & apart).sum((1, 2))
+
+
+CROSSING_GROUPS = ("0", "1", "2", "3+")
+
+
+def metrics_by_crossings(point_errors: torch.Tensor, truth: torch.Tensor) -> list[dict[str, Any]]:
+    """Table I's metrics of point errors (N, 65) per group of images by how often the true rope
+    crosses itself (0, 1, 2, 3 or more); groups without images are left out."""
+    groups = self_crossings(truth).clamp(max=len(CROSSING_GROUPS) - 1)
+    return [
+        {"crossings": name, **error_metrics(point_errors[groups == g])}
+        for g, name in enumerate(CROSSING_GROUPS)
+        if bool((groups == g).any())
+    ]
+
+
 def plot_history(history: list[dict[str, float]], path: pathlib.Path, title: str) -> None:
     import matplotlib
 
