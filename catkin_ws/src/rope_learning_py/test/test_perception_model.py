@@ -222,8 +222,9 @@ def test_self_crossings_count_where_a_chain_crosses_itself():
     )[0]
     # A hairpin whose strands run 0.01 apart and never meet: no crossing.
     hairpin = torch.cat([straight[:33], straight[32:].flip(0)[1:] + torch.tensor([0.0, 0.01])])
-    counts = self_crossings(torch.stack([straight, one_loop, two_loops, hairpin]))
-    assert counts.tolist() == [0, 1, 2, 0]
+    chains = torch.stack([straight, one_loop, two_loops, hairpin])
+    assert self_crossings(chains).tolist() == [0, 1, 2, 0]
+    assert self_crossings(chains, chunk=3).tolist() == [0, 1, 2, 0]  # in chunks of 3 and 1
     assert self_crossings(torch.stack([one_loop.flip(0)])).tolist() == [1]  # either ordering
 
     errors = torch.tensor([[0.01] * 65, [0.03] * 65, [0.05] * 65])

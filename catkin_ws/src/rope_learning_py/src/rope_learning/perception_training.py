@@ -299,10 +299,14 @@ def curve_metrics(
     }
 
 
-def self_crossings(chains: torch.Tensor) -> torch.Tensor:
+def self_crossings(chains: torch.Tensor, chunk: int = 256) -> torch.Tensor:
     """How many times each chain (N, K, 2) crosses itself (N,): the pairs of segments that are
     not neighbours and meet (a crossing exactly at a point of the chain is counted for every
-    pair of segments that meet there)."""
+    pair of segments that meet there). ``chunk`` chains at a time bound the memory."""
+    if len(chains) > chunk:
+        return torch.cat(
+            [self_crossings(chains[i : i + chunk], chunk) for i in range(0, len(chains), chunk)]
+        )
     a, b = chains[:, :-1], chains[:, 1:]
     e = b - a  # (N, S, 2)
 
