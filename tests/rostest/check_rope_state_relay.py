@@ -68,9 +68,16 @@ class RopeStateRelayTest(unittest.TestCase):
         return msg
 
     def test_relays_valid_and_drops_malformed(self) -> None:
-        sent = self.publish_valid(0.0)
+        # Published until its markers arrive: this side counts a connection once it has the
+        # relay's reply, and the relay's publisher may add it a moment later, so the first
+        # state's markers can go to no one.
+        sent = numpy_to_rope_state(rope(0.0), rospy.Time.now())
+        deadline = time.monotonic() + 10.0
+        while not (self.markers and self.states):
+            self.assertLess(time.monotonic(), deadline, "timed out waiting for the markers")
+            self.pub.publish(sent)
+            time.sleep(0.2)
         np.testing.assert_allclose(rope_state_to_numpy(self.states[-1]), rope_state_to_numpy(sent))
-        self.wait_for(lambda: len(self.markers) > 0, "markers")
         self.assertEqual(self.markers[-1].markers[0].ns, "estimate")
         self.assertEqual(len(self.markers[-1].markers[0].points), 65)
 
@@ -80,7 +87,6 @@ class RopeStateRelayTest(unittest.TestCase):
         nan.points[30].x = float("nan")
         wrong_frame = numpy_to_rope_state(rope(0.03))
         wrong_frame.header.frame_id = "map"
-        relayed_before = len(self.states)
         expected = (
             (short, "rope_state_in.points has 64 points, expected 65"),
             (nan, "rope_state_in.points[30].x is nan"),
@@ -94,10 +100,15 @@ class RopeStateRelayTest(unittest.TestCase):
                 self.pub.publish(bad)
                 time.sleep(0.2)
 
-        # Still serving: the next valid state comes through, and none of the bad ones did.
+        # Still serving: the next valid state comes through, and none of the bad ones did (the
+        # first state may have come through more than once).
         after = self.publish_valid(0.04)
-        self.assertEqual(len(self.states), relayed_before + 1)
         np.testing.assert_allclose(rope_state_to_numpy(self.states[-1]), rope_state_to_numpy(after))
+        good = {msg.points[0].x for msg in (sent, after)}
+        with self.lock:
+            relayed = [msg.points[0].x for msg in self.states]
+        self.assertEqual(relayed.count(after.points[0].x), 1, relayed)
+        self.assertTrue(set(relayed) <= good, relayed)
 
 
 if __name__ == "__main__":
