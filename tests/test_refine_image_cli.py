@@ -12,16 +12,21 @@ from rope_learning.image_loss import segment_distance2
 
 
 def run(*args):
-    return subprocess.run(["rosrun", "rope_estimator_cpp", "refine_image", *map(str, args)],
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        ["rosrun", "rope_estimator_cpp", "refine_image", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def make_case(tmp_path):
     s = np.linspace(0, 1, 400)
     truth = np.stack([300 * (0.15 + 0.7 * s), 200 * (0.5 + 0.15 * np.sin(2 * np.pi * s))], 1)
     image = np.full((200, 300, 3), 30, np.uint8)  # a green tube on black, 300 x 200
-    cv2.polylines(image, [np.round(truth * 16).astype(np.int32)], False, (40, 200, 60), 5,
-                  cv2.LINE_AA, 4)
+    cv2.polylines(
+        image, [np.round(truth * 16).astype(np.int32)], False, (40, 200, 60), 5, cv2.LINE_AA, 4
+    )
     cv2.imwrite(str(tmp_path / "rope.png"), image)
     init = truth[::40] + np.array([3.0, -3.0])  # 10 points, 4 px off
     (tmp_path / "init.json").write_text(json.dumps({"points_px": init.tolist()}))
@@ -36,8 +41,14 @@ def distance_to(points, polyline):
 
 def test_refines_a_few_points_into_65_on_the_rope(tmp_path):
     truth = make_case(tmp_path)
-    result = run("--image", tmp_path / "rope.png", "--init", tmp_path / "init.json",
-                 "--out", tmp_path / "out.json")
+    result = run(
+        "--image",
+        tmp_path / "rope.png",
+        "--init",
+        tmp_path / "init.json",
+        "--out",
+        tmp_path / "out.json",
+    )
     assert result.returncode == 0, result.stderr
     out = json.loads((tmp_path / "out.json").read_text())
     points = np.array(out["points_px"])
@@ -46,8 +57,10 @@ def test_refines_a_few_points_into_65_on_the_rope(tmp_path):
     assert len(out["loss"]) >= out["iterations"] and out["wall_ms"] > 0
     assert min(out["loss"]) < out["loss"][0]
     init = np.array(json.loads((tmp_path / "init.json").read_text())["points_px"])
-    before = distance_to(np.array([np.interp(np.linspace(0, 9, 65), np.arange(10), init[:, k])
-                                   for k in (0, 1)]).T, truth).mean()
+    before = distance_to(
+        np.array([np.interp(np.linspace(0, 9, 65), np.arange(10), init[:, k]) for k in (0, 1)]).T,
+        truth,
+    ).mean()
     after = distance_to(points, truth).mean()
     assert after < 1.5 and after < 0.5 * before, (before, after)  # onto the 5 px wide tube
 
@@ -55,18 +68,44 @@ def test_refines_a_few_points_into_65_on_the_rope(tmp_path):
 def test_bad_input_exits_non_zero_with_the_reason(tmp_path):
     make_case(tmp_path)
     (tmp_path / "one.json").write_text(json.dumps({"points_px": [[1, 2]]}))
-    result = run("--image", tmp_path / "rope.png", "--init", tmp_path / "one.json",
-                 "--out", tmp_path / "o.json")
+    result = run(
+        "--image",
+        tmp_path / "rope.png",
+        "--init",
+        tmp_path / "one.json",
+        "--out",
+        tmp_path / "o.json",
+    )
     assert result.returncode == 1 and "points_px has 1 points, expected at least 2" in result.stderr
     (tmp_path / "nan.json").write_text('{"points_px": [[1, 2], [NaN, 3]]}')
-    result = run("--image", tmp_path / "rope.png", "--init", tmp_path / "nan.json",
-                 "--out", tmp_path / "o.json")
+    result = run(
+        "--image",
+        tmp_path / "rope.png",
+        "--init",
+        tmp_path / "nan.json",
+        "--out",
+        tmp_path / "o.json",
+    )
     assert result.returncode == 1 and "nan.json" in result.stderr
-    result = run("--image", tmp_path / "missing.png", "--init", tmp_path / "init.json",
-                 "--out", tmp_path / "o.json")
+    result = run(
+        "--image",
+        tmp_path / "missing.png",
+        "--init",
+        tmp_path / "init.json",
+        "--out",
+        tmp_path / "o.json",
+    )
     assert result.returncode == 1 and "cannot read the image" in result.stderr
-    result = run("--image", tmp_path / "rope.png", "--loss", "l1", "--init", tmp_path / "init.json",
-                 "--out", tmp_path / "o.json")
+    result = run(
+        "--image",
+        tmp_path / "rope.png",
+        "--loss",
+        "l1",
+        "--init",
+        tmp_path / "init.json",
+        "--out",
+        tmp_path / "o.json",
+    )
     assert result.returncode == 2 and "--loss is 'l1'" in result.stderr
 
 
@@ -80,8 +119,9 @@ def test_eval_refine_on_generated_renders():
     assert result["frames"] == 3 and result["domain"] == "plain"
     assert 0.01 <= result["deviation_before_m"] <= 0.02
     assert result["deviation_after_m"] < 0.5 * result["deviation_before_m"]
-    flat = subprocess.run([*command, "--rigid-iterations", "0"], capture_output=True, text=True,
-                          timeout=300)
+    flat = subprocess.run(
+        [*command, "--rigid-iterations", "0"], capture_output=True, text=True, timeout=300
+    )
     assert flat.returncode == 0, flat.stderr
     # Without the rigid stage the shift along the rope stays (seeded frames: the same each run).
     without = json.loads(flat.stdout.strip().splitlines()[-1])
@@ -95,16 +135,27 @@ def test_eval_refine_photos_on_a_masked_photo(tmp_path):
     s = np.linspace(0, 1, 400)
     truth = np.stack([400 * (0.1 + 0.8 * s), 300 * (0.5 + 0.25 * np.sin(2 * np.pi * s))], 1)
     image = np.full((300, 400, 3), 20, np.uint8)
-    cv2.polylines(image, [np.round(truth * 16).astype(np.int32)], False, (60, 60, 230), 9,
-                  cv2.LINE_AA, 4)
+    cv2.polylines(
+        image, [np.round(truth * 16).astype(np.int32)], False, (60, 60, 230), 9, cv2.LINE_AA, 4
+    )
     mask = np.zeros((300, 400), np.uint8)
     cv2.polylines(mask, [np.round(truth).astype(np.int32)], False, 255, 9)
     (tmp_path / "data" / "images").mkdir(parents=True)
     (tmp_path / "data" / "masks").mkdir()
     cv2.imwrite(str(tmp_path / "data" / "images" / "img0.jpg"), image)
     cv2.imwrite(str(tmp_path / "data" / "masks" / "img0.png"), mask)
-    command = ["rosrun", "rope_estimator_cpp", "eval_refine_photos", "--data",
-               str(tmp_path / "data"), "--points", "4", "--json", "--out", str(tmp_path / "out")]
+    command = [
+        "rosrun",
+        "rope_estimator_cpp",
+        "eval_refine_photos",
+        "--data",
+        str(tmp_path / "data"),
+        "--points",
+        "4",
+        "--json",
+        "--out",
+        str(tmp_path / "out"),
+    ]
     done = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     result = json.loads(done.stdout.strip().splitlines()[-1])
@@ -114,8 +165,12 @@ def test_eval_refine_photos_on_a_masked_photo(tmp_path):
     assert (tmp_path / "out" / "per_photo.csv").read_text().count("\n") == 2
     assert (tmp_path / "out" / "overlay_img0_gmm.png").exists()
     (tmp_path / "empty").mkdir()
-    empty = subprocess.run(["rosrun", "rope_estimator_cpp", "eval_refine_photos", "--data",
-                            str(tmp_path / "empty")], capture_output=True, text=True, timeout=60)
+    empty = subprocess.run(
+        ["rosrun", "rope_estimator_cpp", "eval_refine_photos", "--data", str(tmp_path / "empty")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert empty.returncode == 1 and "no images/img*.jpg" in empty.stderr
 
 
@@ -125,19 +180,44 @@ def test_several_starts_keep_the_one_on_the_rope_and_keep_points_needs_65(tmp_pa
     off = on + np.array([0.0, 60.0])  # beside the rope, on the background
     for name, points in (("on", on), ("off", off)):
         (tmp_path / f"{name}.json").write_text(json.dumps({"points_px": points.tolist()}))
-    result = run("--image", tmp_path / "rope.png", "--init", tmp_path / "off.json",
-                 "--init", tmp_path / "on.json", "--keep-points", "--slide", 5,
-                 "--out", tmp_path / "out.json")
+    result = run(
+        "--image",
+        tmp_path / "rope.png",
+        "--init",
+        tmp_path / "off.json",
+        "--init",
+        tmp_path / "on.json",
+        "--keep-points",
+        "--slide",
+        5,
+        "--out",
+        tmp_path / "out.json",
+    )
     assert result.returncode == 0, result.stderr
     out = json.loads((tmp_path / "out.json").read_text())
     assert out["best"] == 1 and len(out["score"]) == 2 and len(out["candidates"]) == 2
     assert out["score"][1] < out["score"][0]
     assert distance_to(np.array(out["points_px"]), truth).mean() < 1.5
     assert abs(out["slide_px"]) <= 5
-    result = run("--image", tmp_path / "rope.png", "--init", tmp_path / "init.json",
-                 "--keep-points", "--out", tmp_path / "out.json")
+    result = run(
+        "--image",
+        tmp_path / "rope.png",
+        "--init",
+        tmp_path / "init.json",
+        "--keep-points",
+        "--out",
+        tmp_path / "out.json",
+    )
     assert result.returncode == 1
     assert "points_px has 10 points; --keep-points needs 65" in result.stderr
-    result = run("--image", tmp_path / "rope.png", "--init", tmp_path / "init.json",
-                 "--slide", -1, "--out", tmp_path / "out.json")
+    result = run(
+        "--image",
+        tmp_path / "rope.png",
+        "--init",
+        tmp_path / "init.json",
+        "--slide",
+        -1,
+        "--out",
+        tmp_path / "out.json",
+    )
     assert result.returncode == 2 and "--slide is -1" in result.stderr

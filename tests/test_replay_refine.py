@@ -22,8 +22,9 @@ def write_bag(path, with_truth=True, coarse_offset=0.01, predicted_at=None):
     truth_px = np.stack([224 * (0.15 + 0.7 * s), 224 * (0.5 + 0.12 * np.sin(2 * np.pi * s))], 1)
     truth = camera.pixel_to_table(truth_px)
     image = np.full((224, 224, 3), 250, np.uint8)
-    cv2.polylines(image, [np.round(truth_px * 16).astype(np.int32)], False, (220, 30, 30), 4,
-                  cv2.LINE_AA, 4)
+    cv2.polylines(
+        image, [np.round(truth_px * 16).astype(np.int32)], False, (220, 30, 30), 4, cv2.LINE_AA, 4
+    )
     coarse = truth + np.array([coarse_offset, 0.0])  # across the rope (table x is image up)
     with rosbag.Bag(str(path), "w") as bag:
         for k in range(4):
@@ -42,8 +43,12 @@ def write_bag(path, with_truth=True, coarse_offset=0.01, predicted_at=None):
 
 
 def replay(*args):
-    return subprocess.run(["rosrun", "rope_estimator_cpp", "replay_refine", *map(str, args)],
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        ["rosrun", "rope_estimator_cpp", "replay_refine", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def test_replay_refines_the_coarse_states_onto_the_rope(tmp_path):
@@ -67,8 +72,15 @@ def test_replay_tracks_a_prediction_and_holds_a_known_length(tmp_path):
     truth = write_bag(tmp_path / "trial.bag", coarse_offset=0.2, predicted_at=1)
     length = float(np.linalg.norm(np.diff(truth, axis=0), axis=1).sum())
     plain = json.loads(replay(tmp_path / "trial.bag", "--json").stdout)
-    result = replay(tmp_path / "trial.bag", "--json", "--track-predicted", "--predicted-hold", 5,
-                    "--rope-length-m", length)
+    result = replay(
+        tmp_path / "trial.bag",
+        "--json",
+        "--track-predicted",
+        "--predicted-hold",
+        5,
+        "--rope-length-m",
+        length,
+    )
     assert result.returncode == 0, result.stderr
     tracked = json.loads(result.stdout)
     assert tracked["tracked_images"] == 3 and tracked["track_predicted"]

@@ -67,8 +67,9 @@ def main() -> int:
         if time.monotonic() >= deadline:
             uri = os.environ.get("ROS_MASTER_URI", "http://localhost:11311")
             what = "the ROS master" if args.kind == "master" else f"{args.kind} {args.name}"
-            print(f"timed out after {args.timeout:g} s waiting for {what} at {uri}",
-                  file=sys.stderr)
+            print(
+                f"timed out after {args.timeout:g} s waiting for {what} at {uri}", file=sys.stderr
+            )
             return 1
         time.sleep(0.1)
 

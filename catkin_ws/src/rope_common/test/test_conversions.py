@@ -172,8 +172,9 @@ def test_rollout_response_round_trip():
 
 def test_rollout_response_rejects_failure_and_wrong_lengths():
     with pytest.raises(RopeMessageError, match="Rollout failed: model not loaded"):
-        rollout_response_to_numpy(RolloutResponse(success=False, message="model not loaded"),
-                                  1, 1, True, False)
+        rollout_response_to_numpy(
+            RolloutResponse(success=False, message="model not loaded"), 1, 1, True, False
+        )
     resp = RolloutResponse(success=True, costs=[1.0])
     with pytest.raises(RopeMessageError, match="costs has 1 values, expected num_sequences = 2"):
         rollout_response_to_numpy(resp, 2, 1, True, False)

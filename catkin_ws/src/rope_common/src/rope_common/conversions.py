@@ -130,9 +130,7 @@ def numpy_to_rope_action(grasp_node: int, displacement_m: np.ndarray) -> RopeAct
     """Build a validated RopeAction from a node index and a (2,) displacement in metres."""
     displacement_m = np.asarray(displacement_m, dtype=np.float64)
     if displacement_m.shape != (2,):
-        raise RopeMessageError(
-            f"displacement_m has shape {displacement_m.shape}, expected (2,)"
-        )
+        raise RopeMessageError(f"displacement_m has shape {displacement_m.shape}, expected (2,)")
     _check_grasp_node(int(grasp_node), "grasp_node")
     msg = RopeAction(int(grasp_node), float(displacement_m[0]), float(displacement_m[1]))
     rope_action_to_numpy(msg, "action")
@@ -252,12 +250,16 @@ def rollout_response_to_numpy(
         raise RopeMessageError(f"Rollout failed: {resp.message}")
     k, t = num_sequences, horizon
     _check_length(
-        len(resp.costs), k if has_goal else 0, "Rollout.costs",
+        len(resp.costs),
+        k if has_goal else 0,
+        "Rollout.costs",
         "num_sequences" if has_goal else "0 without a goal",
     )
     expected_states = k * t * NUM_POINTS * 2 if with_states else 0
     _check_length(
-        len(resp.predicted_states_m), expected_states, "Rollout.predicted_states_m",
+        len(resp.predicted_states_m),
+        expected_states,
+        "Rollout.predicted_states_m",
         "num_sequences * horizon * 65 * 2" if with_states else "0 without return_states",
     )
     costs = np.asarray(resp.costs, dtype=np.float64)
