@@ -2,22 +2,17 @@
 bad input answered with a message and a non-zero exit."""
 
 import json
-import subprocess
 
 import cv2
 import numpy as np
 import torch
 
+from rope_common.testing import rosrun
 from rope_learning.image_loss import segment_distance2
 
 
 def run(*args):
-    return subprocess.run(
-        ["rosrun", "rope_estimator_cpp", "refine_image", *map(str, args)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    return rosrun("rope_estimator_cpp", "refine_image", *args, timeout=120)
 
 
 def make_case(tmp_path):
@@ -112,16 +107,14 @@ def test_bad_input_exits_non_zero_with_the_reason(tmp_path):
 def test_eval_refine_on_generated_renders():
     """eval_refine end to end on 3 real generate_dataset renders: one JSON line, the refined
     states closer to the truth than their 1-2 cm starts, and --rigid-iterations 0 passed on."""
-    command = ["rosrun", "rope_estimator_cpp", "eval_refine", "--frames", "3", "--json"]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    command = ["rope_estimator_cpp", "eval_refine", "--frames", "3", "--json"]
+    done = rosrun(*command)
     assert done.returncode == 0, done.stderr
     result = json.loads(done.stdout.strip().splitlines()[-1])
     assert result["frames"] == 3 and result["domain"] == "plain"
     assert 0.01 <= result["deviation_before_m"] <= 0.02
     assert result["deviation_after_m"] < 0.5 * result["deviation_before_m"]
-    flat = subprocess.run(
-        [*command, "--rigid-iterations", "0"], capture_output=True, text=True, timeout=300
-    )
+    flat = rosrun(*command, "--rigid-iterations", "0")
     assert flat.returncode == 0, flat.stderr
     # Without the rigid stage the shift along the rope stays (seeded frames: the same each run).
     without = json.loads(flat.stdout.strip().splitlines()[-1])
@@ -144,19 +137,17 @@ def test_eval_refine_photos_on_a_masked_photo(tmp_path):
     (tmp_path / "data" / "masks").mkdir()
     cv2.imwrite(str(tmp_path / "data" / "images" / "img0.jpg"), image)
     cv2.imwrite(str(tmp_path / "data" / "masks" / "img0.png"), mask)
-    command = [
-        "rosrun",
+    done = rosrun(
         "rope_estimator_cpp",
         "eval_refine_photos",
         "--data",
-        str(tmp_path / "data"),
+        tmp_path / "data",
         "--points",
-        "4",
+        4,
         "--json",
         "--out",
-        str(tmp_path / "out"),
-    ]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+        tmp_path / "out",
+    )
     assert done.returncode == 0, done.stderr
     result = json.loads(done.stdout.strip().splitlines()[-1])
     assert result["photos"] == 1
@@ -165,11 +156,8 @@ def test_eval_refine_photos_on_a_masked_photo(tmp_path):
     assert (tmp_path / "out" / "per_photo.csv").read_text().count("\n") == 2
     assert (tmp_path / "out" / "overlay_img0_gmm.png").exists()
     (tmp_path / "empty").mkdir()
-    empty = subprocess.run(
-        ["rosrun", "rope_estimator_cpp", "eval_refine_photos", "--data", str(tmp_path / "empty")],
-        capture_output=True,
-        text=True,
-        timeout=60,
+    empty = rosrun(
+        "rope_estimator_cpp", "eval_refine_photos", "--data", tmp_path / "empty", timeout=60
     )
     assert empty.returncode == 1 and "no images/img*.jpg" in empty.stderr
 

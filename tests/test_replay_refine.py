@@ -3,7 +3,6 @@ state, coarse states beside it; the replay refines them back onto the rope, and 
 true state is refused with the topic named."""
 
 import json
-import subprocess
 
 import cv2
 import numpy as np
@@ -13,6 +12,7 @@ import rospy
 from sensor_msgs.msg import Image
 
 from rope_common.conversions import numpy_to_rope_state
+from rope_common.testing import rosrun
 from rope_common.topdown_camera import TopDownCamera
 
 
@@ -43,12 +43,7 @@ def write_bag(path, with_truth=True, coarse_offset=0.01, predicted_at=None):
 
 
 def replay(*args):
-    return subprocess.run(
-        ["rosrun", "rope_estimator_cpp", "replay_refine", *map(str, args)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    return rosrun("rope_estimator_cpp", "replay_refine", *args)
 
 
 def test_replay_refines_the_coarse_states_onto_the_rope(tmp_path):

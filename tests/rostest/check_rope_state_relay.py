@@ -1,18 +1,18 @@
 #!/usr/bin/env python3
 """rostest node for rope_state_relay.test: what arrives on the relay's outputs, and on /rosout."""
 
+import functools
 import math
 import threading
-import time
 import unittest
 
 import numpy as np
 import rospy
 import rostest
-from rosgraph_msgs.msg import Log
 from visualization_msgs.msg import MarkerArray
 
 from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
+from rope_common.testing import ErrorReports, send_until, wait_for
 from rope_msgs.msg import RopeState
 
 
@@ -26,15 +26,14 @@ class RopeStateRelayTest(unittest.TestCase):
         self.lock = threading.Lock()
         self.states: list[RopeState] = []
         self.markers: list[MarkerArray] = []
-        self.errors: list[str] = []
+        self.errors = ErrorReports("/relay")
         self.pub = rospy.Publisher("/rope/state_raw", RopeState, queue_size=10)
         self.subs = [
             rospy.Subscriber("/rope/state", RopeState, self.keep(self.states)),
             rospy.Subscriber("/rope/markers", MarkerArray, self.keep(self.markers)),
-            rospy.Subscriber("/rosout", Log, self.on_log),
         ]
-        self.wait_for(lambda: self.pub.get_num_connections() > 0, "relay subscribes")
-        self.wait_for(lambda: all(s.get_num_connections() > 0 for s in self.subs), "connections")
+        wait_for(lambda: self.pub.get_num_connections() > 0, "relay subscribes", 10)
+        wait_for(lambda: all(s.get_num_connections() > 0 for s in self.subs), "connections", 10)
 
     def tearDown(self) -> None:
         for sub in self.subs:
@@ -48,35 +47,13 @@ class RopeStateRelayTest(unittest.TestCase):
 
         return callback
 
-    def on_log(self, msg: Log) -> None:
-        if msg.level >= Log.ERROR and msg.name.endswith("/relay"):
-            with self.lock:
-                self.errors.append(msg.msg)
-
-    def wait_for(self, condition, what: str, timeout_s: float = 10.0) -> None:
-        deadline = time.monotonic() + timeout_s
-        while not condition():
-            if time.monotonic() > deadline:
-                self.fail(f"timed out after {timeout_s} s waiting for {what}")
-            time.sleep(0.05)
-
-    def publish_valid(self, offset_m: float) -> RopeState:
-        msg = numpy_to_rope_state(rope(offset_m), rospy.Time.now())
-        count = len(self.states)
-        self.pub.publish(msg)
-        self.wait_for(lambda: len(self.states) > count, "the relayed state")
-        return msg
-
     def test_relays_valid_and_drops_malformed(self) -> None:
         # Published until its markers arrive: this side counts a connection once it has the
-        # relay's reply, and the relay's publisher may add it a moment later, so the first
-        # state's markers can go to no one.
+        # relay's reply, and the relay's publisher may add it a moment later.
         sent = numpy_to_rope_state(rope(0.0), rospy.Time.now())
-        deadline = time.monotonic() + 10.0
-        while not (self.markers and self.states):
-            self.assertLess(time.monotonic(), deadline, "timed out waiting for the markers")
-            self.pub.publish(sent)
-            time.sleep(0.2)
+        send_until(
+            lambda: self.markers and self.states, lambda: self.pub.publish(sent), "markers", 10
+        )
         np.testing.assert_allclose(rope_state_to_numpy(self.states[-1]), rope_state_to_numpy(sent))
         self.assertEqual(self.markers[-1].markers[0].ns, "estimate")
         self.assertEqual(len(self.markers[-1].markers[0].points), 65)
@@ -93,16 +70,13 @@ class RopeStateRelayTest(unittest.TestCase):
             (wrong_frame, "rope_state_in.header.frame_id is 'map', expected 'table'"),
         )
         for bad, text in expected:
-            # Published until its report arrives: the relay's /rosout connection may come up late.
-            deadline = time.monotonic() + 10.0
-            while not any(text in e for e in self.errors):
-                self.assertLess(time.monotonic(), deadline, f"no report containing '{text}'")
-                self.pub.publish(bad)
-                time.sleep(0.2)
+            self.errors.wait_for(text, functools.partial(self.pub.publish, bad), timeout_s=10)
 
         # Still serving: the next valid state comes through, and none of the bad ones did (the
         # first state may have come through more than once).
-        after = self.publish_valid(0.04)
+        after = numpy_to_rope_state(rope(0.04), rospy.Time.now())
+        self.pub.publish(after)
+        wait_for(lambda: self.states[-1].points[0].x == after.points[0].x, "the relayed state", 10)
         np.testing.assert_allclose(rope_state_to_numpy(self.states[-1]), rope_state_to_numpy(after))
         good = {msg.points[0].x for msg in (sent, after)}
         with self.lock:

@@ -26,6 +26,19 @@ def wait_for(condition, what: str, timeout_s: float) -> None:
         time.sleep(0.1)
 
 
+def send_until(condition, send, what: str, timeout_s: float = 20.0) -> None:
+    """Calls ``send()`` every 0.2 s until ``condition()`` is true; AssertionError naming ``what``
+    after ``timeout_s`` wall seconds. For a message that must reach a node's subscriber or come
+    back from its publisher: either side may count a connection a moment before the other, so one
+    message sent when both count it can still go to no one."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+        send()
+        time.sleep(0.2)
+
+
 class LatestMessages:
     """Subscribes to topics and keeps the newest message of each, under a short key."""
 
@@ -106,12 +119,10 @@ class ErrorReports:
     def wait_for(self, text: str, send, timeout_s: float = 20.0) -> None:
         """Calls ``send()`` every 0.2 s until a report containing ``text`` arrives (the node's
         /rosout connection may come up after the first message)."""
-        deadline = time.monotonic() + timeout_s
-        while not any(text in line for line in self.lines):
-            if time.monotonic() > deadline:
-                raise AssertionError(f"no report containing '{text}'; got {self.lines}")
-            send()
-            time.sleep(0.2)
+        try:
+            send_until(lambda: any(text in line for line in self.lines), send, text, timeout_s)
+        except AssertionError:
+            raise AssertionError(f"no report containing '{text}'; got {self.lines}") from None
 
 
 def rosrun(package: str, tool: str, *args, timeout: float = 300) -> subprocess.CompletedProcess:
