@@ -16,27 +16,24 @@ from rope_common.conversions import rope_state_to_numpy
 from rope_common.trials import deviation
 
 
-def wait_for(condition, what: str, timeout_s: float) -> None:
-    """Returns once ``condition()`` is true; AssertionError naming ``what`` after ``timeout_s``
-    wall seconds (a rostest on sim time may run far faster or slower than the wall clock)."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
-        time.sleep(0.1)
-
-
-def send_until(condition, send, what: str, timeout_s: float = 20.0) -> None:
-    """Calls ``send()`` every 0.2 s until ``condition()`` is true; AssertionError naming ``what``
-    after ``timeout_s`` wall seconds. For a message that must reach a node's subscriber or come
-    back from its publisher: either side may count a connection a moment before the other, so one
-    message sent when both count it can still go to no one."""
+def send_until(condition, send, what: str, timeout_s: float = 20.0, period_s: float = 0.2) -> None:
+    """Calls ``send()`` every ``period_s`` until ``condition()`` is true; AssertionError naming
+    ``what`` after ``timeout_s`` wall seconds (a rostest on sim time may run far faster or slower
+    than the wall clock). For a message that must reach a node's subscriber or come back from its
+    publisher: either side may count a connection a moment before the other, so one message sent
+    when both count it can still go to no one."""
     deadline = time.monotonic() + timeout_s
     while not condition():
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
         send()
-        time.sleep(0.2)
+        time.sleep(period_s)
+
+
+def wait_for(condition, what: str, timeout_s: float) -> None:
+    """Returns once ``condition()`` is true; AssertionError naming ``what`` after ``timeout_s``
+    wall seconds."""
+    send_until(condition, lambda: None, what, timeout_s, period_s=0.1)
 
 
 class LatestMessages:
