@@ -1,13 +1,7 @@
 cmake_minimum_required(VERSION 3.16)
 project(rope_stack_tests)
 
+# Cross-package pytest suites only (scripts/test runs them); the node-level rostests live in the
+# package whose nodes they start (rope_bringup for the whole stack).
 find_package(catkin REQUIRED)
 catkin_package()
-
-if(CATKIN_ENABLE_TESTING)
-  find_package(rostest REQUIRED)
-  file(GLOB ROSTEST_FILES RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} rostest/*.test)
-  foreach(test_file ${ROSTEST_FILES})
-    add_rostest(${test_file})
-  endforeach()
-endif()

@@ -32,13 +32,17 @@ add_library(${PROJECT_NAME}
   src/dataset_generator.cpp
   src/rope_params.cpp
   src/rope_world.cpp)
-target_link_libraries(${PROJECT_NAME} ${catkin_LIBRARIES} ${BULLET_LIBRARIES} ${OpenCV_LIBS}
+# The ROS-free library links the ROS-free cores it uses, not ${catkin_LIBRARIES} (roscpp).
+set(CORE_LIBRARIES ${catkin_LIBRARIES})
+list(FILTER CORE_LIBRARIES INCLUDE REGEX "(rope_common_core|panda_model)")
+target_link_libraries(${PROJECT_NAME} ${CORE_LIBRARIES} ${BULLET_LIBRARIES} ${OpenCV_LIBS}
   ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} yaml-cpp)
 add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
 
 foreach(tool bench_sim contact_sheet generate_dataset rope_state_for_seed)
   add_executable(${tool} src/tools/${tool}.cpp)
-  target_link_libraries(${tool} ${PROJECT_NAME})
+  # roslib: the tools find config/rope.yaml through ros::package
+  target_link_libraries(${tool} ${PROJECT_NAME} ${catkin_LIBRARIES})
 endforeach()
 add_executable(sim_node src/nodes/sim_node.cpp)
 target_link_libraries(sim_node ${PROJECT_NAME} ${catkin_LIBRARIES})

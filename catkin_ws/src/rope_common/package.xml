@@ -3,9 +3,10 @@
   <name>rope_common</name>
   <version>0.1.0</version>
   <description>
-    Code two or more packages of the rope stack share: conversions between rope_msgs and
-    Eigen (C++) / numpy (Python) with the validation every node applies, rviz markers, and the
-    rope_state_relay node.
+    The ground every package of the rope stack may use, and that uses none of them: rope geometry,
+    the top-down camera model and the deviation metric (ROS-free), conversions between rope_msgs
+    and Eigen (C++) / numpy (Python) with the validation every node applies, rviz markers,
+    node-parameter helpers, test helpers and the rope_state_relay node.
   </description>
   <maintainer email="dev@rope-stack.invalid">Rope stack developers</maintainer>
   <license>BSD-3-Clause</license>
@@ -22,5 +23,8 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <test_depend>gtest</test_depend>
+  <exec_depend>rospkg</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <test_depend>rostest</test_depend>
   <test_depend>python3-pytest</test_depend>
 </package>

@@ -32,7 +32,10 @@ add_library(${PROJECT_NAME}
   src/rope_renderer.cpp
   src/topdown_rectifier.cpp
   src/vector_math.cpp)
-target_link_libraries(${PROJECT_NAME} ${OpenCV_LIBS} ${catkin_LIBRARIES})
+# The ROS-free library links the ROS-free cores it uses, not ${catkin_LIBRARIES} (roscpp).
+set(CORE_LIBRARIES ${catkin_LIBRARIES})
+list(FILTER CORE_LIBRARIES INCLUDE REGEX "(rope_common_core|panda_model)")
+target_link_libraries(${PROJECT_NAME} ${OpenCV_LIBS} ${CORE_LIBRARIES})
 # glibc's SIMD maths (libmvec) for the per-pixel exp and log, where there is one (x86-64).
 find_library(MVEC_LIBRARY mvec)
 if(MVEC_LIBRARY AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")

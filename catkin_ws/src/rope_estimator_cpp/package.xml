@@ -23,5 +23,5 @@
   <depend>nlohmann-json3-dev</depend>
   <test_depend>gtest</test_depend>
   <test_depend>rostest</test_depend>
-  <test_depend>panda_bullet_sim</test_depend>
+  <exec_depend>panda_bullet_sim</exec_depend>  <!-- eval_refine renders its test images with generate_dataset -->
 </package>

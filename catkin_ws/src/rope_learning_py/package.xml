@@ -15,6 +15,8 @@
   <depend>rope_common</depend>
   <depend>sensor_msgs</depend>
   <depend>cv_bridge</depend>
+  <exec_depend>rope_models</exec_depend>  <!-- the shipped checkpoints the nodes load -->
+  <exec_depend>rope_estimator_cpp</exec_depend>  <!-- refine_image, run by refine_client -->
   <!-- torch, h5py, tqdm, matplotlib: the project's .venv (requirements.txt), not rosdep. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -36,8 +36,11 @@ add_library(${PROJECT_NAME}
   src/candidate_actions.cpp
   src/mppi_planner.cpp
   $<TARGET_OBJECTS:${PROJECT_NAME}_motion>)
+# The ROS-free library links the ROS-free cores it uses, not ${catkin_LIBRARIES} (roscpp).
+set(CORE_LIBRARIES ${catkin_LIBRARIES})
+list(FILTER CORE_LIBRARIES INCLUDE REGEX "(rope_common_core|panda_model)")
 # Linked only: Ruckig's INTERFACE cxx_std_20 must not reach the C++17 code.
-target_link_libraries(${PROJECT_NAME} $<LINK_ONLY:ruckig::ruckig> ${catkin_LIBRARIES})
+target_link_libraries(${PROJECT_NAME} $<LINK_ONLY:ruckig::ruckig> ${CORE_LIBRARIES})
 add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
 
 # The ROS side: the /dynamics/rollout model, the node, the planning benchmark.

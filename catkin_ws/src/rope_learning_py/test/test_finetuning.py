@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import torch
 
+from rope_common.node_params import shipped_model
 from rope_common.testing import rosrun
 from rope_learning.finetuning import (
     FinetuneOptions,
@@ -26,7 +27,7 @@ from rope_learning.finetuning import (
     to_pixels,
 )
 
-MODEL = pathlib.Path(__file__).resolve().parents[4] / "models" / "perception_cpu.pt"
+MODEL = shipped_model("perception_cpu.pt")
 
 
 def wavy(length_px: float, offset=(0.0, 0.0)) -> np.ndarray:

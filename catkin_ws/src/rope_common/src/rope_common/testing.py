@@ -13,7 +13,7 @@ import rospy
 from rosgraph_msgs.msg import Log
 
 from rope_common.conversions import rope_state_to_numpy
-from rope_common.trials import deviation
+from rope_common.metrics import deviation
 
 
 def send_until(condition, send, what: str, timeout_s: float = 20.0, period_s: float = 0.2) -> None:

@@ -5,7 +5,7 @@ then L(t) per method as CSV, plot and a table.
     scripts/experiment_manipulation [--pairs N] [--steps T] [--methods mppi,random_shooting,greedy]
                                     [--layout clear|bspline] [--first-seed S] [--goal-radius-m R]
                                     [--goal-tolerance-m M] [--out DIR]
-    python -m rope_common.experiment report --out DIR      (tables and plots from what is there)
+    python -m rope_bringup.experiment report --out DIR      (tables and plots from what is there)
 
 Pairs, for each pair i seeds s tried in turn from S + 1000 i:
 
@@ -49,7 +49,8 @@ import time
 
 import numpy as np
 
-from rope_common import goals, layouts, trials
+from rope_bringup import goals, layouts, trial_analysis
+from rope_common.metrics import deviation
 
 METHODS = ("mppi", "random_shooting", "greedy")
 LABELS = {
@@ -88,19 +89,19 @@ def finished_pairs(out: pathlib.Path, method: str) -> list[int]:
     return sorted({int(name.rsplit("_pair", 1)[1]) for name in names})
 
 
-def trial_curve(out: pathlib.Path, method: str, pair: int) -> trials.TrialCurve:
+def trial_curve(out: pathlib.Path, method: str, pair: int) -> trial_analysis.TrialCurve:
     """A finished trial's L(t): from its record in DIR/trials, else from its bag (and then
     recorded, so that the bag is no longer needed)."""
     record = curve_path(out, method, pair)
     if record.exists():
         try:
-            return trials.TrialCurve(**json.loads(record.read_text())["curve"])
+            return trial_analysis.TrialCurve(**json.loads(record.read_text())["curve"])
         except (ValueError, KeyError, TypeError) as error:
-            raise trials.TrialError(f"{record}: not a trial record: {error}") from None
+            raise trial_analysis.TrialError(f"{record}: not a trial record: {error}") from None
     bag = bag_path(out, method, pair)
     if not bag.exists():
-        raise trials.TrialError(f"{bag}: marked done, but neither it nor {record} is there")
-    curve = trials.analyze_bag(str(bag))
+        raise trial_analysis.TrialError(f"{bag}: marked done, but neither it nor {record} is there")
+    curve = trial_analysis.analyze_bag(str(bag))
     curve.bag = str(bag.relative_to(out)) if bag.is_relative_to(out) else str(bag)
     try:  # the commit the trial ran at, as its marker has it (None: not recorded)
         commit = json.loads(bag.with_suffix(".done").read_text()).get("commit")
@@ -183,7 +184,7 @@ def choose_pair(
                 "start_seed": start_seed,
                 "goal_seed": goal_seed if layout == "bspline" else start_seed,
                 "radius_m": radius_m,
-                "L0_m": trials.deviation(start, goal),
+                "L0_m": deviation(start, goal),
                 "rejected_unreachable": k,
                 "start_points_m": start.tolist(),
                 "points_m": goal.tolist(),  # the goal (run_trial --goal-state reads points_m)
@@ -236,7 +237,7 @@ def run_all(args: argparse.Namespace) -> int:
             file=sys.stderr,
             flush=True,
         )
-        command = [sys.executable, "-m", "rope_common.trials", "run"]
+        command = [sys.executable, "-m", "rope_bringup.trial_runner"]
         if chosen.get("layout", "bspline") == "clear":
             command += ["--start-state", str(start_state_path(out, pair))]
         else:
@@ -282,23 +283,25 @@ def _forward_signals_to(child: subprocess.Popen) -> dict:
 
 
 def report(out: pathlib.Path) -> dict:
-    groups: dict[str, list[trials.TrialCurve]] = {}
+    groups: dict[str, list[trial_analysis.TrialCurve]] = {}
     for method in METHODS:
         curves = []
         for pair in finished_pairs(out, method):
             try:
                 curves.append(trial_curve(out, method, pair))
-            except trials.TrialError as error:
+            except trial_analysis.TrialError as error:
                 print(f"experiment: skipped {method}_pair{pair:03d}: {error}", file=sys.stderr)
         if curves:
             groups[method] = curves
     if not groups:
         return {}
-    results = {m: trials.summary(c) for m, c in groups.items()}
+    results = {m: trial_analysis.summary(c) for m, c in groups.items()}
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
-    trials.write_csv([c for cs in groups.values() for c in cs], str(out / "l_of_t.csv"))
+    trial_analysis.write_csv([c for cs in groups.values() for c in cs], str(out / "l_of_t.csv"))
     steps = max(c.steps[-1] for cs in groups.values() for c in cs)
-    trials.plot_curves({LABELS[m]: c for m, c in groups.items()}, str(out / "l_of_t.png"), steps)
+    trial_analysis.plot_curves(
+        {LABELS[m]: c for m, c in groups.items()}, str(out / "l_of_t.png"), steps
+    )
     lines = [
         "| method | trials | mean L(0) [cm] | mean L(60) [cm] | L(60) / L(0) | L(60) < 2 cm "
         "| mean final L [cm] | estimate error [cm] | planning step [s] |",

@@ -1,6 +1,6 @@
 """The demo's trial, on a running stack (``scripts/demo`` starts the stack and calls this).
 
-    python -m rope_common.demo --out DIR [--start-seed S] [--steps N] [--bend-m D]
+    python -m rope_bringup.demo --out DIR [--start-seed S] [--steps N] [--bend-m D]
 
 1. The goal is shown as an image, as in the paper: the simulator lays the goal rope (the start
    rope of seed S with its first half bent sideways by D metres, fading out towards the middle),
@@ -24,8 +24,9 @@ import rospy
 from cv_bridge import CvBridge
 from sensor_msgs.msg import Image
 
-from rope_common import goals, trials
+from rope_bringup import goals, trial_analysis
 from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
+from rope_common.metrics import deviation
 from rope_common.topdown_camera import TopDownCamera
 from rope_msgs.srv import ResetRope
 
@@ -89,7 +90,7 @@ def contact_sheet(
         raise RuntimeError(f"{bag_path} has no top-down images")
 
     def estimate_at(t: float):
-        return trials.nearest_in_time(estimates, t)
+        return trial_analysis.nearest_in_time(estimates, t)
 
     # The start: the first image from the observation the first plan used or later (the bag's
     # first images can predate the reset, still in the rectifier's queue).
@@ -130,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         str(out / "goal.png"), goals.default_checkpoint(), False, camera.workspace_m
     )
     (out / "goal.json").write_text(json.dumps({"points_m": goal_points.tolist()}) + "\n")
-    error_cm = trials.deviation(goal_points, goal_true) * 100
+    error_cm = deviation(goal_points, goal_true) * 100
     print(
         f"demo: goal estimated from its image, {error_cm:.1f} cm from the rope laid",
         file=sys.stderr,
@@ -139,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     command = [
         sys.executable,
         "-m",
-        "rope_common.trials",
+        "rope_bringup.trial_runner",
         "run",
         "--start-seed",
         str(args.start_seed),
@@ -150,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     if not (out / "trial.bag").exists():
         print("demo: the trial recorded no bag", file=sys.stderr)
         return 1
-    analyze = [sys.executable, "-m", "rope_common.trials", "analyze", str(out / "trial.bag")]
+    analyze = [sys.executable, "-m", "rope_bringup.trial_analysis", str(out / "trial.bag")]
     analyze += ["--csv", str(out / "l_of_t.csv"), "--plot", str(out / "l_of_t.png")]
     if subprocess.run(analyze).returncode != 0:
         return 1

@@ -1,4 +1,4 @@
-"""Tests of scripts/lib/stack.sh with a real master and a real node (rope_state_relay)."""
+"""rope_bringup's scripts/lib/stack.sh with a real master and a real node (rope_state_relay)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ import time
 import pytest
 import rosgraph
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+PACKAGE = pathlib.Path(__file__).resolve().parents[1]  # rope_bringup
+ROOT = PACKAGE.parents[2]  # the repository, with scripts/env.sh
 
 
 def free_port() -> int:
@@ -33,7 +34,7 @@ def start_script(body: str, run_dir: pathlib.Path, port: int) -> subprocess.Pope
 set -u
 source "{ROOT}/scripts/env.sh"
 export ROS_MASTER_URI=http://localhost:{port}
-source "{ROOT}/scripts/lib/stack.sh"
+source "{PACKAGE}/scripts/lib/stack.sh"
 stack_init "{run_dir}"
 {body}
 """

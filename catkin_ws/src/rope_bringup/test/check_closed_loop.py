@@ -16,7 +16,7 @@ import rosnode
 import rospy
 import rostest
 
-from rope_common import goals, trials
+from rope_bringup import goals, trial_analysis
 from rope_common.conversions import numpy_to_rope_state
 from rope_common.testing import wait_for
 from rope_msgs.msg import PlannerStatus, RopeState
@@ -66,7 +66,7 @@ class ClosedLoopTest(unittest.TestCase):
             goal_file = os.path.join(tmp, "goal.json")
             with open(goal_file, "w") as f:
                 json.dump({"points_m": (nearby_goal() + [0.0, 0.3]).tolist()}, f)
-            command = [sys.executable, "-m", "rope_common.trials", "run"]
+            command = [sys.executable, "-m", "rope_bringup.trial_runner"]
             command += ["--start-seed", str(START_SEED), "--goal-state", goal_file]
             command += ["--steps", "5", "--bag", os.path.join(tmp, "t.bag")]
             done = subprocess.run(command, capture_output=True, text=True, timeout=120)
@@ -80,7 +80,7 @@ class ClosedLoopTest(unittest.TestCase):
             bag_path = os.path.join(tmp, "trial.bag")
             with open(goal_file, "w") as f:
                 json.dump({"points_m": nearby_goal().tolist()}, f)
-            command = [sys.executable, "-m", "rope_common.trials", "run"]
+            command = [sys.executable, "-m", "rope_bringup.trial_runner"]
             command += ["--start-seed", str(START_SEED), "--goal-state", goal_file]
             command += ["--steps", "5", "--bag", bag_path, "--timeout", "420"]
             trial = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
@@ -133,7 +133,7 @@ class ClosedLoopTest(unittest.TestCase):
             ]:
                 self.assertIn(topic, counts, f"{topic} not recorded")
                 self.assertGreater(counts[topic].message_count, 0)
-            curve = trials.analyze_bag(bag_path)
+            curve = trial_analysis.analyze_bag(bag_path)
             self.assertEqual(curve.outcome, "STOPPED")
             self.assertEqual(curve.steps[0], 0)
             self.assertEqual(curve.steps[-1], 5)

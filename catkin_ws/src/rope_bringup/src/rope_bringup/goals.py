@@ -20,7 +20,6 @@ exits, and the goal reaches only those already subscribed)."""
 
 import argparse
 import json
-import os
 import pathlib
 import subprocess
 import sys
@@ -32,6 +31,7 @@ import rosgraph
 import rospy
 
 from rope_common.conversions import numpy_to_rope_state
+from rope_common.node_params import shipped_model
 from rope_msgs.msg import RopeState
 
 NUM_POINTS = 65
@@ -130,13 +130,11 @@ def goal_from_image(
 
 
 def default_checkpoint() -> str:
-    """models/perception_cpu.pt of the checkout that scripts/env.sh set up."""
-    root = os.environ.get("ROPE_STACK_ROOT")
-    if not root:
-        raise GoalError(
-            "ROPE_STACK_ROOT is not set (source scripts/env.sh) and no --checkpoint given"
-        )
-    return str(pathlib.Path(root, "models", "perception_cpu.pt"))
+    """The shipped perception_cpu.pt (package rope_models)."""
+    try:
+        return shipped_model("perception_cpu.pt")
+    except FileNotFoundError as error:
+        raise GoalError(f"{error}; or give --checkpoint") from None
 
 
 def main(argv: list[str] | None = None) -> int:

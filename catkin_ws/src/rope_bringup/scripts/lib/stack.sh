@@ -1,7 +1,7 @@
 # shellcheck shell=bash
 # Start-up helpers for scripts that run the stack without roslaunch. Source after scripts/env.sh:
 #
-#   source "$ROPE_STACK_ROOT/scripts/lib/stack.sh"
+#   source "$(rospack find rope_bringup)/scripts/lib/stack.sh"
 #   stack_init "$run_dir"                 # logs/ and pids in run_dir; stops everything on exit
 #   stack_start_master                    # unless one already answers at ROS_MASTER_URI
 #   stack_start_node sim panda_bullet_sim sim_node _rate_hz:=30   # refused if /sim is running
@@ -12,6 +12,7 @@
 # Each process runs in a session of its own (so a Ctrl-C reaches only this script, which then
 # stops the processes in reverse start order: SIGINT, then SIGTERM, then SIGKILL to the group).
 
+STACK_LIB_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"  # beside ros_wait.py
 STACK_RUN_DIR=""
 STACK_PGIDS=()
 STACK_NAMES=()
@@ -62,7 +63,7 @@ stack_spawn() {
 # stack_start_master [TIMEOUT_S]: start roscore at ROS_MASTER_URI's port unless a master answers.
 stack_start_master() {
   local timeout="${1:-20}"
-  if python "$ROPE_STACK_ROOT/scripts/lib/ros_wait.py" master --timeout 0 2>/dev/null; then
+  if python "$STACK_LIB_DIR/ros_wait.py" master --timeout 0 2>/dev/null; then
     stack_log "using the running master at ${ROS_MASTER_URI:-http://localhost:11311}"
     return 0
   fi
@@ -70,7 +71,7 @@ stack_start_master() {
   port="${port##*:}"
   port="${port%%/*}"
   stack_spawn roscore roscore -p "$port" || return 1
-  if ! python "$ROPE_STACK_ROOT/scripts/lib/ros_wait.py" master --timeout "$timeout"; then
+  if ! python "$STACK_LIB_DIR/ros_wait.py" master --timeout "$timeout"; then
     stack_log "the master did not come up; see $STACK_RUN_DIR/logs/roscore.log"
     return 1
   fi
@@ -82,7 +83,7 @@ stack_start_node() {
   shift 3
   # A second node of the same name would make the master shut the running one down (another
   # stack's, or a user's): refuse instead.
-  if python "$ROPE_STACK_ROOT/scripts/lib/ros_wait.py" node "/$name" --timeout 0 2>/dev/null; then
+  if python "$STACK_LIB_DIR/ros_wait.py" node "/$name" --timeout 0 2>/dev/null; then
     stack_log "a node /$name is already running at ${ROS_MASTER_URI:-http://localhost:11311}" \
       "(another stack?); stop it or use another ROS_MASTER_URI"
     return 1
@@ -92,7 +93,7 @@ stack_start_node() {
 
 # stack_wait_topic TOPIC [TIMEOUT_S]: until a publisher of TOPIC is registered.
 stack_wait_topic() {
-  python "$ROPE_STACK_ROOT/scripts/lib/ros_wait.py" topic "$1" --timeout "${2:-20}" || {
+  python "$STACK_LIB_DIR/ros_wait.py" topic "$1" --timeout "${2:-20}" || {
     stack_log "no publisher of $1; node logs are in $STACK_RUN_DIR/logs"
     return 1
   }
@@ -100,7 +101,7 @@ stack_wait_topic() {
 
 # stack_wait_service SERVICE [TIMEOUT_S]: until SERVICE is registered.
 stack_wait_service() {
-  python "$ROPE_STACK_ROOT/scripts/lib/ros_wait.py" service "$1" --timeout "${2:-20}" || {
+  python "$STACK_LIB_DIR/ros_wait.py" service "$1" --timeout "${2:-20}" || {
     stack_log "no service $1; node logs are in $STACK_RUN_DIR/logs"
     return 1
   }

@@ -1,4 +1,4 @@
-"""rope_common.trials and rope_common.goals without a running stack: L(t) from a real rosbag
+"""rope_bringup.trial_analysis and .goals without a running stack: L(t) from a real rosbag
 written here with known deviations, the summary and plot, and the goal sources' clear errors."""
 
 import json
@@ -10,8 +10,9 @@ import pytest
 import rosbag
 import rospy
 
-from rope_common import goals, trials
+from rope_bringup import goals, trial_analysis
 from rope_common.conversions import numpy_to_rope_state
+from rope_common.metrics import deviation
 from rope_msgs.msg import ActionPlan, PlannerStatus
 
 
@@ -63,7 +64,7 @@ def write_trial(path: str, offsets_m: list[float], outcome: int = PlannerStatus.
 def test_l_of_t_is_read_at_each_observation_the_planner_used(tmp_path):
     path = str(tmp_path / "trial.bag")
     write_trial(path, [0.04, 0.03, 0.02, 0.01])
-    curve = trials.analyze_bag(path)
+    curve = trial_analysis.analyze_bag(path)
     assert curve.steps == [0, 1, 2, 3]
     np.testing.assert_allclose(curve.true_m, [0.04, 0.03, 0.02, 0.01], atol=1e-9)
     np.testing.assert_allclose(curve.estimated_m, [0.08, 0.06, 0.04, 0.02], atol=1e-9)
@@ -78,8 +79,8 @@ def test_summary_csv_and_plot(tmp_path):
     for i, offsets in enumerate([[0.04, 0.01], [0.06, 0.03]]):
         paths.append(str(tmp_path / f"t{i}.bag"))
         write_trial(paths[-1], offsets, PlannerStatus.REACHED if i == 0 else PlannerStatus.STOPPED)
-    curves = [trials.analyze_bag(p) for p in paths]
-    s = trials.summary(curves)
+    curves = [trial_analysis.analyze_bag(p) for p in paths]
+    s = trial_analysis.summary(curves)
     assert s["trials"] == 2
     assert s["mean_L0_m"] == pytest.approx(0.05)
     assert s["mean_L60_m"] == pytest.approx(0.02)
@@ -87,7 +88,9 @@ def test_summary_csv_and_plot(tmp_path):
     assert s["outcomes"] == {"REACHED": 1, "STOPPED": 1}
     assert s["mean_median_estimate_error_m"] == pytest.approx((0.025 + 0.045) / 2)
     csv_path, png_path = tmp_path / "l.csv", tmp_path / "l.png"
-    assert trials.analyze_main([*paths, "--csv", str(csv_path), "--plot", str(png_path)]) == 0
+    assert (
+        trial_analysis.analyze_main([*paths, "--csv", str(csv_path), "--plot", str(png_path)]) == 0
+    )
     assert len(csv_path.read_text().splitlines()) == 1 + 4
     assert png_path.stat().st_size > 1000
 
@@ -95,19 +98,19 @@ def test_summary_csv_and_plot(tmp_path):
 def test_analysis_refuses_what_it_cannot_read(tmp_path, capsys):
     not_a_bag = tmp_path / "x.bag"
     not_a_bag.write_text("no bag")
-    assert trials.analyze_main([str(not_a_bag)]) == 1
+    assert trial_analysis.analyze_main([str(not_a_bag)]) == 1
     assert "cannot be read as a rosbag" in capsys.readouterr().err
     no_goal = str(tmp_path / "no_goal.bag")
     with rosbag.Bag(no_goal, "w") as bag:
         bag.write("/rope/state_true", numpy_to_rope_state(rope()), rospy.Time(1))
-    with pytest.raises(trials.TrialError, match="no goal"):
-        trials.analyze_bag(no_goal)
+    with pytest.raises(trial_analysis.TrialError, match="no goal"):
+        trial_analysis.analyze_bag(no_goal)
 
 
 def test_deviation_takes_the_better_ordering():
     a = rope()
-    assert trials.deviation(a, a[::-1]) == 0.0
-    assert trials.deviation(a + [0.0, 0.02], a) == pytest.approx(0.02)
+    assert deviation(a, a[::-1]) == 0.0
+    assert deviation(a + [0.0, 0.02], a) == pytest.approx(0.02)
 
 
 def test_goal_files_are_checked_with_the_field_named(tmp_path):
@@ -164,14 +167,14 @@ def test_experiment_pairs_are_near_reachable_and_reused(tmp_path):
     """choose_pair through the real rope_state_for_seed and reachable_points: the goal lies
     within the radius's reach of the start, every point of both is reachable, the choice is
     written and read back, and a different radius on the same folder is refused."""
-    from rope_common import experiment  # noqa: PLC0415
+    from rope_bringup import experiment  # noqa: PLC0415
 
     chosen = experiment.choose_pair(tmp_path, 0, 100, 0.3, "bspline")
     start = np.asarray(chosen["start_points_m"])
     goal = goals.goal_from_state_file(str(experiment.pair_path(tmp_path, 0)))
     np.testing.assert_allclose(start, goals.goal_from_seed(chosen["start_seed"]))
     assert chosen["goal_seed"] == chosen["start_seed"] + experiment.GOAL_SEED_OFFSET
-    assert trials.deviation(start, goal) == pytest.approx(chosen["L0_m"])
+    assert deviation(start, goal) == pytest.approx(chosen["L0_m"])
     assert 0.02 < chosen["L0_m"] < 0.3
     assert goals.all_reachable(np.concatenate([start, goal]))
     assert experiment.choose_pair(tmp_path, 0, 100, 0.3, "bspline") == chosen
@@ -181,13 +184,13 @@ def test_experiment_pairs_are_near_reachable_and_reused(tmp_path):
         experiment.choose_pair(tmp_path, 0, 100, 0.3, "clear")
     # A radius of 0 is the start's own rope.
     same = goals.goal_near_seed(chosen["goal_seed"], chosen["start_seed"], 0.0)
-    assert trials.deviation(start, same) < 0.005
+    assert deviation(start, same) < 0.005
 
 
 def test_clear_experiment_pairs_are_clear_reachable_and_laid_from_a_file(tmp_path):
     """The default layout: both ropes clear of themselves and reachable, the start written as a
     state file for run_trial --start-state, the choice read back."""
-    from rope_common import experiment, layouts  # noqa: PLC0415
+    from rope_bringup import experiment, layouts  # noqa: PLC0415
 
     chosen = experiment.choose_pair(tmp_path, 0, 100, 0.3)
     assert chosen["layout"] == "clear"
@@ -206,7 +209,7 @@ def test_clear_experiment_pairs_are_clear_reachable_and_laid_from_a_file(tmp_pat
 def test_experiment_pairs_keep_inside_the_workspace(tmp_path):
     """Seed 4104 (pair 4's first candidate that is clear and reachable) has a goal 0.54 m from
     the table centre, beyond the 1 m workspace that mppi_node accepts: choose_pair passes it by."""
-    from rope_common import experiment  # noqa: PLC0415
+    from rope_bringup import experiment  # noqa: PLC0415
 
     skipped = np.concatenate(experiment._clear_pair(4104, 0.3))
     assert np.abs(skipped).max() > experiment.WORKSPACE_HALF_M
@@ -229,7 +232,7 @@ def test_reachability_and_near_goal_errors():
 def test_experiment_report_keeps_a_record_per_trial_that_outlives_the_bags(tmp_path, capsys):
     """report reads the bags once into DIR/trials records; with the bags gone the same results
     come from the records, a trial marked done with neither is named, not counted."""
-    from rope_common import experiment  # noqa: PLC0415
+    from rope_bringup import experiment  # noqa: PLC0415
 
     (tmp_path / "bags").mkdir()
     for method, pair, offsets in [("mppi", 0, [0.04, 0.01]), ("greedy", 0, [0.04, 0.03])]:

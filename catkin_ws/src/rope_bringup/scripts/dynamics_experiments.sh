@@ -3,7 +3,7 @@
 # where an interrupted run stopped): datasets, the shipped bi-LSTM, the baselines trained the same
 # way, the evaluation on held-out sequences, the data-efficiency study and the benchmark.
 #
-#   rosrun rope_learning_py dynamics_experiments.sh [DATA_DIR] [RUN_DIR]
+#   rosrun rope_bringup dynamics_experiments.sh [DATA_DIR] [RUN_DIR]
 #
 # Defaults: DATA_DIR=data, RUN_DIR=runs/dynamics (relative to the repository root). About 3.5 hours
 # on 2 CPU cores. The shipped model is written to models/dynamics_cpu.pt.

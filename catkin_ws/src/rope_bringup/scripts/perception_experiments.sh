@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Reproduces the shipped perception models and the README's table: data, training (resumable:
 # run it again after an interruption), evaluation on fresh test images.
-#   bash catkin_ws/src/rope_learning_py/scripts/perception_experiments.sh   (from the repository root)
+#   rosrun rope_bringup perception_experiments.sh   (after source scripts/env.sh; works in the repository root)
 set -euo pipefail
+cd "$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")/../../../.." && pwd)"
 cfg=catkin_ws/src/rope_learning_py/config
 mkdir -p data runs/perception
 rosrun panda_bullet_sim generate_dataset --kind perception --count 11000 --seed 1 --out data/perception.h5 --jobs 2

@@ -108,7 +108,7 @@ def survey(layout: str, seeds: range, radius_m: float = 0.3, min_gap_m: float = 
     reachable, clear of themselves (strand gap of at least min_gap_m), and both."""
     from tqdm import tqdm  # noqa: PLC0415
 
-    from rope_common import goals  # noqa: PLC0415  (rosrun tools; not needed by the layouts)
+    from rope_bringup import goals  # noqa: PLC0415  (rosrun tools; not needed by the layouts)
 
     rows = []
     for seed in tqdm(seeds, desc=f"{layout} ropes", unit="seed"):
@@ -136,12 +136,12 @@ def survey(layout: str, seeds: range, radius_m: float = 0.3, min_gap_m: float = 
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m rope_common.layouts --layout L --seeds A:B``: one JSON line of survey shares."""
+    """``python -m rope_bringup.layouts --layout L --seeds A:B``: one JSON line of survey shares."""
     import argparse  # noqa: PLC0415
     import json  # noqa: PLC0415
     import sys  # noqa: PLC0415
 
-    parser = argparse.ArgumentParser(prog="rope_common.layouts", description=survey.__doc__)
+    parser = argparse.ArgumentParser(prog="rope_bringup.layouts", description=survey.__doc__)
     parser.add_argument("--layout", choices=["clear", "bspline"], default="clear")
     parser.add_argument("--seeds", default="2000:2200", help="A:B, the seeds A .. B - 1")
     parser.add_argument("--goal-radius-m", type=float, default=0.3)

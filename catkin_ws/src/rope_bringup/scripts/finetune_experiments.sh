@@ -2,9 +2,10 @@
 # Reproduces the finetuning ablation (paper Fig. 4), the threshold sweep (Appendix VI-B), the photo
 # experiment and models/perception_real_cpu.pt: data, the appearance-augmented pretraining,
 # finetuning (resumable: run it again after an interruption), evaluation.
-#   bash catkin_ws/src/rope_learning_py/scripts/finetune_experiments.sh   (from the repository root)
+#   rosrun rope_bringup finetune_experiments.sh   (after source scripts/env.sh; works in the repository root)
 # Two finetuning runs go side by side, one thread each.
 set -euo pipefail
+cd "$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")/../../../.." && pwd)"
 cfg=catkin_ws/src/rope_learning_py/config
 runs=runs/finetune
 photos=${PHOTOS:-../shared/data/real_ropes_mbest_s1}

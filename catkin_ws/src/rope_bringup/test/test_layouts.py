@@ -1,11 +1,11 @@
-"""rope_common.layouts: the strand gap and the clear rope layouts of the manipulation experiment."""
+"""rope_bringup.layouts: the strand gap and the clear layouts of the manipulation experiment."""
 
 import math
 
 import numpy as np
 import pytest
 
-from rope_common import layouts
+from rope_bringup import layouts
 
 
 def _line(n=65, length=1.0):
