@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from rope_learning.image_loss import ImageLossOptions, image_loss
+from rope_learning.image_loss.loss import ImageLossOptions, image_loss
 
 VECTORS = pathlib.Path(__file__).resolve().parent / "data" / "image_loss_vectors" / "cases.json"
 
@@ -53,11 +53,12 @@ def test_torch_and_cpp_agree_on_the_shared_vectors(tmp_path):
 
 @pytest.mark.parametrize("model_refresh", [8, 3])
 def test_the_refiners_agree_step_by_step(tmp_path, model_refresh):
-    """C++ refine_image and rope_learning.image_refiner: the same total loss (image loss plus chain
-    regulariser) at every one of the rigid stage's 12 and the point stage's 5 fixed iterations,
-    on a shared case started 3 px off; the colour model refitted (and the best state scored
-    again) every 8 evaluations (the default: once in the rigid stage) or every 3 (both stages)."""
-    from rope_learning.image_refiner import RefinerOptions, refine, refiner_loss_options
+    """C++ refine_image and rope_learning.image_loss.refiner: the same total loss (image loss plus
+    chain regulariser) at every one of the rigid stage's 12 and the point stage's 5 fixed
+    iterations, on a shared case started 3 px off; the colour model refitted (and the best state
+    scored again) every 8 evaluations (the default: once in the rigid stage) or every 3 (both
+    stages)."""
+    from rope_learning.image_loss.refiner import RefinerOptions, refine, refiner_loss_options
 
     case = json.loads(VECTORS.read_text())["cases"][1]  # GMM, no clipping
     # refine_image resamples its init to 65 points at equal steps along the polyline; the torch

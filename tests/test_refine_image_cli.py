@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from rope_common.testing import rosrun
-from rope_learning.image_loss import segment_distance2
+from rope_learning.image_loss.loss import segment_distance2
 
 
 def run(*args):

@@ -13,7 +13,7 @@ from rope_common.conversions import (
     numpy_to_rollout_request,
     rollout_response_to_numpy,
 )
-from rope_learning.dynamics_rollout import rollout_costs
+from rope_learning.dynamics.rollout import rollout_costs
 from rope_msgs.srv import Rollout
 
 

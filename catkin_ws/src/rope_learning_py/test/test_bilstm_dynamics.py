@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from rope_learning.bilstm_dynamics import BiLSTMConfig, BiLSTMDynamics
-from rope_learning.dynamics_baselines import ChainGraphDynamics, MLPDynamics
-from rope_learning.dynamics_features import (
+from rope_learning.dynamics.baselines import ChainGraphDynamics, MLPDynamics
+from rope_learning.dynamics.bilstm import BiLSTMConfig, BiLSTMDynamics
+from rope_learning.dynamics.features import (
     apply_planar_transform,
     local_shape,
     node_features,

@@ -4,7 +4,7 @@ import argparse
 
 import pytest
 
-from rope_learning.cli_args import named_paths
+from rope_learning.training.cli import named_paths
 
 
 def parser() -> argparse.ArgumentParser:

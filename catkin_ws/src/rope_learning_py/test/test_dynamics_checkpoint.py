@@ -3,13 +3,13 @@
 import pytest
 import torch
 
-from rope_learning.checkpoints import CheckpointError, save_checkpoint
-from rope_learning.dynamics_models import (
+from rope_learning.dynamics.models import (
     CHECKPOINT_KIND,
     build_dynamics_model,
     dynamics_config,
     load_dynamics,
 )
+from rope_learning.training.checkpoints import CheckpointError, save_checkpoint
 
 
 def inputs():

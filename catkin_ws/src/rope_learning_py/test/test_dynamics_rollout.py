@@ -3,9 +3,9 @@
 import numpy as np
 import torch
 
-from rope_learning.bilstm_dynamics import BiLSTMConfig, BiLSTMDynamics
-from rope_learning.dynamics_baselines import IdentityDynamics
-from rope_learning.dynamics_rollout import (
+from rope_learning.dynamics.baselines import IdentityDynamics
+from rope_learning.dynamics.bilstm import BiLSTMConfig, BiLSTMDynamics
+from rope_learning.dynamics.rollout import (
     BatchedRollout,
     deviations,
     goal_deviation,

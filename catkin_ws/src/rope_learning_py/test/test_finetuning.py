@@ -15,17 +15,15 @@ import torch
 
 from rope_common.node_params import shipped_model
 from rope_common.testing import rosrun
-from rope_learning.finetuning import (
-    FinetuneOptions,
-    batch_objective,
+from rope_learning.finetuning.data import (
     load_sequences,
-    per_image_loss,
     photo_paths,
-    relaxed,
     split_photos,
     to_normalized,
     to_pixels,
 )
+from rope_learning.finetuning.objective import batch_objective, per_image_loss, relaxed
+from rope_learning.finetuning.options import FinetuneOptions
 
 MODEL = shipped_model("perception_cpu.pt")
 

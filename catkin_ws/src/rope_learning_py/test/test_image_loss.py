@@ -8,8 +8,13 @@ import numpy as np
 import pytest
 import torch
 
-from rope_learning.image_loss import ImageLossOptions, image_loss, image_loss_dense, last_models
-from rope_learning.synthetic_rope import stroke_image, wave_points
+from rope_learning.image_loss.loss import (
+    ImageLossOptions,
+    image_loss,
+    image_loss_dense,
+    last_models,
+)
+from rope_learning.image_loss.synthetic_rope import stroke_image, wave_points
 
 
 @pytest.fixture
@@ -119,7 +124,7 @@ def test_bad_input_is_rejected():
 
 
 def test_chain_regularizer_holds_a_known_rope_length():
-    from rope_learning.image_refiner import RefinerOptions, chain_regularizer
+    from rope_learning.image_loss.refiner import RefinerOptions, chain_regularizer
 
     x = torch.arange(10, dtype=torch.float64) * 3.0
     chain = torch.stack([x, torch.zeros_like(x)], -1)[None]  # 27 px, even and straight

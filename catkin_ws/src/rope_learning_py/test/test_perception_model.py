@@ -7,8 +7,13 @@ import numpy as np
 import pytest
 import torch
 
-from rope_learning.checkpoints import CheckpointError, save_checkpoint
-from rope_learning.perception_data import (
+from rope_learning.perception.chains import (
+    direction_agnostic_distance,
+    direction_agnostic_sq,
+    interpolate_chain,
+    subsample,
+)
+from rope_learning.perception.data import (
     appearance_batch,
     augment_batch,
     dihedral,
@@ -18,36 +23,37 @@ from rope_learning.perception_data import (
     table_and_rope_colours,
     undo_dihedral,
 )
-from rope_learning.perception_inference import fit_image
-from rope_learning.perception_model import (
+from rope_learning.perception.inference import (
+    CHECKPOINT_KIND,
+    fit_image,
+    load_perception_model,
+    predict,
+    symmetric_median,
+)
+from rope_learning.perception.losses import (
     POINT_LOSSES,
-    PerceptionNet,
     aux_loss,
-    crop_regions,
     dense_targets,
-    direction_agnostic_distance,
-    direction_agnostic_sq,
-    image_to_region,
-    interpolate_chain,
     levels_loss,
+    perturbed_coarse,
+)
+from rope_learning.perception.metrics import (
+    curve_errors_m,
+    metrics_by_crossings,
+    perception_metrics,
+    self_crossings,
+)
+from rope_learning.perception.model import (
+    PerceptionNet,
+    crop_regions,
+    image_to_region,
     load_backbone_weights,
     merge_segments,
     perception_config,
-    perturbed_coarse,
     region_frames,
     region_to_image,
-    subsample,
 )
-from rope_learning.perception_training import (
-    CHECKPOINT_KIND,
-    curve_errors_m,
-    load_perception_model,
-    metrics_by_crossings,
-    perception_metrics,
-    predict,
-    self_crossings,
-    symmetric_median,
-)
+from rope_learning.training.checkpoints import CheckpointError, save_checkpoint
 
 TINY = {
     "widths": [4, 4, 4, 4, 4],
@@ -481,7 +487,7 @@ def test_backbone_weights_load_and_freeze(tmp_path):
 
 
 def test_batch_norm_recalibration_makes_eval_mode_match_batch_statistics():
-    from rope_learning.perception_training import recalibrate_batch_norm
+    from rope_learning.perception.training import recalibrate_batch_norm
 
     torch.manual_seed(0)
     model = PerceptionNet(perception_config("direct", "cpu", **TINY))
@@ -490,7 +496,7 @@ def test_batch_norm_recalibration_makes_eval_mode_match_batch_statistics():
         if isinstance(m, torch.nn.BatchNorm2d):
             m.running_mean.fill_(3.0)  # stale statistics, as after fast-moving training
             m.running_var.fill_(0.01)
-    from rope_learning.perception_model import normalize_images
+    from rope_learning.perception.model import normalize_images
 
     batch = normalize_images(images)
     with torch.no_grad():
@@ -507,7 +513,7 @@ def test_batch_norm_recalibration_makes_eval_mode_match_batch_statistics():
 
 
 def test_export_drops_the_optimizer_and_keeps_a_loadable_model(tmp_path):
-    from rope_learning.checkpoints import export_checkpoint
+    from rope_learning.training.checkpoints import export_checkpoint
 
     config = perception_config("direct", "cpu", **TINY)
     model = PerceptionNet(config).eval()
@@ -574,7 +580,7 @@ def test_rope_colours_stand_out_from_the_table():
 
 
 def test_basic_appearance_draws_no_arm(monkeypatch):
-    import rope_learning.perception_data as data
+    import rope_learning.perception.data as data
 
     calls = []
     monkeypatch.setattr(data, "draw_arm", lambda *args: calls.append(args))

@@ -73,12 +73,9 @@ def trained(dataset, tmp_path_factory):
 def test_channels_last_training_gives_the_same_run(dataset, tmp_path):
     """channels_last changes the memory layout only: one epoch each way, the same losses and
     validation error (up to float rounding), and a channels-last checkpoint loads as usual."""
-    from rope_learning.perception_model import perception_config  # noqa: PLC0415
-    from rope_learning.perception_training import (  # noqa: PLC0415
-        PerceptionTrainOptions,
-        load_perception_model,
-        train_perception,
-    )
+    from rope_learning.perception.inference import load_perception_model
+    from rope_learning.perception.model import perception_config  # noqa: PLC0415
+    from rope_learning.perception.training import PerceptionTrainOptions, train_perception
 
     config = perception_config(
         "coarse_to_fine", "cpu", widths=[4, 4, 8, 8, 8], coarse_hidden=[32], refine_hidden=[16]
@@ -96,12 +93,9 @@ def test_channels_last_training_gives_the_same_run(dataset, tmp_path):
 def test_distance_loss_and_aux_head_train_and_bad_values_are_refused(dataset, tmp_path):
     """A tiny run with the distance loss and the auxiliary head: finite losses, a checkpoint
     that loads; point_loss of another name and aux_weight without aux_head are refused."""
-    from rope_learning.perception_model import perception_config  # noqa: PLC0415
-    from rope_learning.perception_training import (  # noqa: PLC0415
-        PerceptionTrainOptions,
-        load_perception_model,
-        train_perception,
-    )
+    from rope_learning.perception.inference import load_perception_model
+    from rope_learning.perception.model import perception_config  # noqa: PLC0415
+    from rope_learning.perception.training import PerceptionTrainOptions, train_perception
 
     tiny = {"widths": [4, 4, 8, 8, 8], "coarse_hidden": [32], "refine_hidden": [16]}
     config = perception_config("coarse_to_fine", "cpu", aux_head=True, **tiny)

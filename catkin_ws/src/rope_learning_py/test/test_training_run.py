@@ -6,8 +6,8 @@ import pathlib
 import pytest
 import torch
 
-from rope_learning.checkpoints import CheckpointError, save_checkpoint
-from rope_learning.training_run import resume_run
+from rope_learning.training.checkpoints import CheckpointError, save_checkpoint
+from rope_learning.training.run import resume_run
 
 
 @dataclasses.dataclass

@@ -12,9 +12,7 @@ from typing import Any
 
 import torch
 
-from rope_learning.bilstm_dynamics import PRESETS, BiLSTMConfig, BiLSTMDynamics
-from rope_learning.checkpoints import CheckpointError, load_weights, read_checkpoint
-from rope_learning.dynamics_baselines import (
+from rope_learning.dynamics.baselines import (
     ChainGraphConfig,
     ChainGraphDynamics,
     IdentityConfig,
@@ -22,6 +20,8 @@ from rope_learning.dynamics_baselines import (
     MLPConfig,
     MLPDynamics,
 )
+from rope_learning.dynamics.bilstm import PRESETS, BiLSTMConfig, BiLSTMDynamics
+from rope_learning.training.checkpoints import CheckpointError, load_weights, read_checkpoint
 
 CHECKPOINT_KIND = "dynamics"
 

@@ -12,7 +12,6 @@ actions from its own predictions and the loss is averaged over the R steps.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import pathlib
 import time
@@ -22,24 +21,23 @@ from typing import Any
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
-from rope_learning.checkpoints import (
-    CheckpointError,
-    load_weights,
-    read_checkpoint,
-    save_checkpoint,
-)
-from rope_learning.dynamics_data import (
+from rope_learning.dynamics.data import (
     DynamicsSequences,
     fraction_of,
     load_sequences,
     split_by_shard,
 )
-from rope_learning.dynamics_features import apply_planar_transform, random_planar_transform
-from rope_learning.dynamics_models import CHECKPOINT_KIND, build_dynamics_model
-from rope_learning.dynamics_rollout import deviations, rollout
-from rope_learning.training_run import cosine_learning_rate, options_from_dict, resume_run
+from rope_learning.dynamics.features import apply_planar_transform, random_planar_transform
+from rope_learning.dynamics.models import CHECKPOINT_KIND, build_dynamics_model
+from rope_learning.dynamics.rollout import deviations, rollout
+from rope_learning.training.checkpoints import (
+    CheckpointError,
+    load_weights,
+    read_checkpoint,
+)
+from rope_learning.training.fit import FitRun, progress_bar, set_learning_rate
+from rope_learning.training.run import options_from_dict
 
 CM = 0.01
 
@@ -229,8 +227,7 @@ def train_dynamics(
     optimizer = torch.optim.AdamW(
         parameters, lr=options.learning_rate, weight_decay=options.weight_decay
     )
-    options_dict = dataclasses.asdict(options)
-    history, start_epoch = resume_run(
+    run = FitRun(
         out_path,
         CHECKPOINT_KIND,
         model_config,
@@ -255,8 +252,8 @@ def train_dynamics(
         f"{sum(p.numel() for p in parameters)} parameters, device {dev}"
     )
     model.train()
-    for epoch in range(start_epoch, options.epochs):
-        generator = torch.Generator().manual_seed(options.seed * 1000 + epoch)
+
+    def train_epoch(epoch: int, generator: torch.Generator) -> dict[str, Any]:
         if options.steps_per_epoch:
             order = torch.randint(
                 len(windows), (steps_per_epoch * options.batch_size,), generator=generator
@@ -264,18 +261,11 @@ def train_dynamics(
         else:
             order = torch.randperm(len(windows), generator=generator)
         losses, began = [], time.monotonic()
-        bar = tqdm(
-            range(steps_per_epoch),
-            desc=f"epoch {epoch + 1}/{options.epochs}",
-            disable=not progress,
-            leave=False,
+        bar = progress_bar(
+            steps_per_epoch, f"epoch {epoch + 1}/{options.epochs}", progress, mininterval=0.1
         )
         for step in bar:
-            done = epoch * steps_per_epoch + step
-            for group in optimizer.param_groups:
-                group["lr"] = cosine_learning_rate(
-                    options.learning_rate, options.final_learning_rate_fraction, done / total_steps
-                )
+            set_learning_rate(optimizer, options, (epoch * steps_per_epoch + step) / total_steps)
             chunk = windows[order[step * options.batch_size : (step + 1) * options.batch_size]]
             if len(chunk) == 0:
                 break
@@ -300,40 +290,33 @@ def train_dynamics(
             losses.append(loss.item())
             if step % 20 == 0:
                 bar.set_postfix(loss=f"{np.mean(losses[-20:]):.4f}")
-        metrics = {
-            "epoch": epoch + 1,
+        return {
             "train_loss": float(np.mean(losses)),
             "epoch_s": time.monotonic() - began,
             **validate(model, val_data, options, dev),
         }
-        history.append(metrics)
-        log(
-            f"epoch {epoch + 1}/{options.epochs}: {options.loss} loss {metrics['train_loss']:.4f} "
-            f"{LOSS_UNITS[options.loss]}, "
+
+    def describe(metrics: dict[str, Any]) -> str:
+        return (
+            f"epoch {metrics['epoch']}/{options.epochs}: {options.loss} loss "
+            f"{metrics['train_loss']:.4f} {LOSS_UNITS[options.loss]}, "
             "validation 1-step average deviation "
             f"{1000 * metrics['val_one_step_avg_dev_m']:.2f} mm "
             f"({metrics['epoch_s']:.0f} s)"
         )
-        save_checkpoint(
-            out_path,
-            CHECKPOINT_KIND,
-            model_config,
-            model,
-            metrics,
-            extra={
-                "options": options_dict,
-                "optimizer": optimizer.state_dict(),
-                "history": history,
-                "epoch": epoch + 1,
-                "data": {
-                    "path": str(data_path),
-                    "train_sequences": train_data.num_sequences,
-                    "validation_sequences": val_data.num_sequences,
-                    "init": str(init_path) if init_path else None,
-                },
-            },
-        )
-        plot_history(
-            history, out_path.with_suffix(".png"), f"{model_config['model']}: {out_path.name}"
-        )
+
+    data_record = {
+        "path": str(data_path),
+        "train_sequences": train_data.num_sequences,
+        "validation_sequences": val_data.num_sequences,
+        "init": str(init_path) if init_path else None,
+    }
+    history = run.fit(
+        train_epoch,
+        describe,
+        lambda history, path: plot_history(
+            history, path, f"{model_config['model']}: {out_path.name}"
+        ),
+        lambda: {"data": data_record},
+    )
     return history[-1] if history else {}

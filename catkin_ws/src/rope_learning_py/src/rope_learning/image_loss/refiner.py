@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from rope_learning.image_loss import ImageLossOptions, image_loss, last_models
+from rope_learning.image_loss.loss import ImageLossOptions, image_loss, last_models
 
 
 def refiner_loss_options(**overrides) -> ImageLossOptions:

@@ -8,7 +8,7 @@ mass-spring chain (the model's prior). Each cell uses ReLU6 where a standard LST
     c_i = f * c_{i-1} + i * g,   h_i = o * relu6(c_i)
 
 and node i's displacement is y_i = w_L z^L_i + w_R z^R_i + w_I x_i (+ bias), with z^L, z^R the two
-passes' hidden states and x_i the inputs of :mod:`rope_learning.dynamics_features`.
+passes' hidden states and x_i the inputs of :mod:`rope_learning.dynamics.features`.
 
 With ``symmetric`` the two passes share one cell and w_L = w_R: a rope has no preferred end, and
 then reversing the node order of the input reverses the prediction exactly.
@@ -23,7 +23,7 @@ import torch
 from torch import nn
 from torch.nn.functional import relu6
 
-from rope_learning.dynamics_features import feature_count, features_for, step_from_displacement
+from rope_learning.dynamics.features import feature_count, features_for, step_from_displacement
 
 
 @dataclass(frozen=True)

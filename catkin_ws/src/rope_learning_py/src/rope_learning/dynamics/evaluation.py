@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from rope_learning.dynamics_data import DynamicsSequences
-from rope_learning.dynamics_rollout import deviations, rollout
+from rope_learning.dynamics.data import DynamicsSequences
+from rope_learning.dynamics.rollout import deviations, rollout
 
 
 @dataclass

@@ -11,7 +11,7 @@ from typing import Any, TypeVar
 
 import torch
 
-from rope_learning.checkpoints import CheckpointError, load_weights, read_checkpoint
+from rope_learning.training.checkpoints import CheckpointError, load_weights, read_checkpoint
 
 Options = TypeVar("Options")
 

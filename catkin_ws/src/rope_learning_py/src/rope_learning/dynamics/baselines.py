@@ -1,5 +1,5 @@
 """Baselines for the learned rope dynamics, on the same inputs as the bi-LSTM
-(:mod:`rope_learning.dynamics_features`) and with the same output (each node's displacement).
+(:mod:`rope_learning.dynamics.features`) and with the same output (each node's displacement).
 
 - :class:`IdentityDynamics`: nothing moves.
 - :class:`MLPDynamics`: a multilayer perceptron on the flattened state and action.
@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
-from rope_learning.dynamics_features import (
+from rope_learning.dynamics.features import (
     NUM_NODES,
     feature_count,
     features_for,
