@@ -35,6 +35,7 @@ add_library(${PROJECT_NAME}
   src/baseline_policies.cpp
   src/candidate_actions.cpp
   src/mppi_planner.cpp
+  src/trial_controller.cpp
   $<TARGET_OBJECTS:${PROJECT_NAME}_motion>)
 # The ROS-free library links the ROS-free cores it uses, not ${catkin_LIBRARIES} (roscpp).
 set(CORE_LIBRARIES ${catkin_LIBRARIES})
@@ -44,7 +45,7 @@ target_link_libraries(${PROJECT_NAME} $<LINK_ONLY:ruckig::ruckig> ${CORE_LIBRARI
 add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
 
 # The ROS side: the /dynamics/rollout model, the node, the planning benchmark.
-add_library(${PROJECT_NAME}_ros src/service_rollout_model.cpp)
+add_library(${PROJECT_NAME}_ros src/service_rollout_model.cpp src/arm_client.cpp)
 target_link_libraries(${PROJECT_NAME}_ros ${PROJECT_NAME} ${catkin_LIBRARIES})
 add_dependencies(${PROJECT_NAME}_ros ${catkin_EXPORTED_TARGETS})
 add_executable(mppi_node src/nodes/mppi_node.cpp)
@@ -61,7 +62,8 @@ install(TARGETS ${PROJECT_NAME} ${PROJECT_NAME}_ros mppi_node bench_planning rea
 install(DIRECTORY include/${PROJECT_NAME}/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)
-  foreach(name candidate_actions mppi_planner cartesian_motion action_executor baseline_policies)
+  foreach(name candidate_actions mppi_planner cartesian_motion action_executor baseline_policies
+                trial_controller)
     catkin_add_gtest(test_${name} test/test_${name}.cpp)
     target_link_libraries(test_${name} ${PROJECT_NAME} gtest_main)
   endforeach()
