@@ -25,45 +25,49 @@ rosrun panda_bullet_sim generate_dataset --kind dynamics --count 300 --steps 100
 # The recipe: phase 1 with the one-step loss, phase 2 with the 6-step rollout loss, phases 3a and
 # 3b with 20- and then 50-step rollouts, 3c with 50-step rollouts and the distance loss, 3d and 3e
 # the same at a third of the learning rate (3e on other windows, seed 3), each from the weights of
-# the phase before. MODEL, OUT, the last phase and extra flags for every phase.
+# the phase before. MODEL, the run folder of the last phase, the last phase and extra flags for
+# every phase; each phase's run folder holds checkpoint.pt, checkpoint.png and card.json.
 phases() {
   local model=$1 out=$2 last=$3
   shift 3
-  rosrun rope_learning_py train_dynamics --config "$CONFIGS/dynamics_cpu.yaml" --model "$model" \
-    --data "$DATA/dynamics.h5" --out "$RUNS/${model}_one_step.pt" "$@"
-  local previous="$RUNS/${model}_one_step.pt" phase
+  rosrun rope_learning_py train_dynamics --config "$CONFIGS/dynamics_cpu.yaml" \
+    --architecture "$model" --data "$DATA/dynamics.h5" --out "$RUNS/${model}_one_step" "$@"
+  local previous="$RUNS/${model}_one_step" phase
   for phase in rollout rollout20 rollout50 rollout50_distance rollout50_anneal rollout50_anneal2; do
-    local target="$RUNS/${model}_${phase}.pt" config=$phase seed=()
+    local target="$RUNS/${model}_${phase}" config=$phase seed=()
     [[ $phase == "$last" ]] && target=$out
     [[ $phase == rollout50_anneal2 ]] && config=rollout50_anneal seed=(--seed 3)
     rosrun rope_learning_py train_dynamics --config "$CONFIGS/dynamics_cpu_${config}.yaml" \
-      --model "$model" --init "$previous" --data "$DATA/dynamics.h5" --out "$target" "${seed[@]}" "$@"
+      --architecture "$model" --init "$previous/checkpoint.pt" --data "$DATA/dynamics.h5" \
+      --out "$target" "${seed[@]}" "$@"
     previous=$target
     [[ $phase == "$last" ]] && break
   done
 }
 
 step "bi-LSTM, cpu preset (the shipped model), all phases"
-phases bilstm models/dynamics_cpu.pt rollout50_anneal2
+phases bilstm "$RUNS/bilstm" rollout50_anneal2
+rosrun rope_learning_py export_checkpoint --kind dynamics --model "$RUNS/bilstm" --out models \
+  --name dynamics_cpu
 step "MLP baseline, the same recipe to phase 3c"
-phases mlp "$RUNS/mlp.pt" rollout50_distance
+phases mlp "$RUNS/mlp" rollout50_distance
 step "graph-network baseline: phases 1 and 2, 3 epochs of 250 steps each (its steps cost 3 times more)"
-phases chain_graph "$RUNS/chain_graph.pt" rollout --epochs 3 --steps-per-epoch 250
+phases chain_graph "$RUNS/chain_graph" rollout --epochs 3 --steps-per-epoch 250
 
 step "evaluation on the held-out sequences, horizon 50 (the plot without the phase-1 model, which diverges)"
-rosrun rope_learning_py eval_dynamics --checkpoint bilstm=models/dynamics_cpu.pt \
-  "bilstm_rollout6=$RUNS/bilstm_rollout.pt" "mlp=$RUNS/mlp.pt" "mlp_rollout6=$RUNS/mlp_rollout.pt" \
-  "chain_graph=$RUNS/chain_graph.pt" \
-  --data "$DATA/dynamics_test.h5" --horizon 50 --csv "$RUNS/eval_h50.csv" \
-  --plot "$RUNS/eval_h50.png" | tee "$RUNS/eval_h50.txt"
-rosrun rope_learning_py eval_dynamics --checkpoint "bilstm_one_step=$RUNS/bilstm_one_step.pt" \
-  --no-identity --data "$DATA/dynamics_test.h5" --horizon 50 --csv "$RUNS/eval_h50_one_step.csv" \
-  --plot "$RUNS/eval_h50_one_step.png" | tee "$RUNS/eval_h50_one_step.txt"
+rosrun rope_learning_py eval_dynamics --model bilstm=models/dynamics_cpu.pt \
+  --model "bilstm_rollout6=$RUNS/bilstm_rollout/checkpoint.pt" --model "mlp=$RUNS/mlp/checkpoint.pt" \
+  --model "mlp_rollout6=$RUNS/mlp_rollout/checkpoint.pt" \
+  --model "chain_graph=$RUNS/chain_graph/checkpoint.pt" \
+  --data "$DATA/dynamics_test.h5" --horizon 50 --out "$RUNS/eval_h50" | tee "$RUNS/eval_h50.txt"
+rosrun rope_learning_py eval_dynamics --model "bilstm_one_step=$RUNS/bilstm_one_step/checkpoint.pt" \
+  --no-identity --data "$DATA/dynamics_test.h5" --horizon 50 --out "$RUNS/eval_h50_one_step" \
+  | tee "$RUNS/eval_h50_one_step.txt"
 
 step "data efficiency: bi-LSTM and MLP on 1, 3, 10, 30, 100 % of the training sequences"
 rosrun rope_learning_py dynamics_data_efficiency --data "$DATA/dynamics.h5" \
-  --test "$DATA/dynamics_test.h5" --out-dir "$RUNS/data_efficiency" --epochs 3 --steps-per-epoch 300
+  --test "$DATA/dynamics_test.h5" --out "$RUNS/data_efficiency" --epochs 3 --steps-per-epoch 300
 
 step "benchmark: network against simulator, and the planner's K = 990, T = 10 request"
-rosrun rope_learning_py bench_dynamics --checkpoint models/dynamics_cpu.pt --preset paper \
+rosrun rope_learning_py bench_dynamics --model models/dynamics_cpu.pt --preset paper \
   | tee "$RUNS/bench.txt"

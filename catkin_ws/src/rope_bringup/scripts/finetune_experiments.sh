@@ -17,18 +17,18 @@ gen 6 data/finetune/real_sequences_val.h5 6501
 # Pretraining: models/perception_cpu.pt continued on the plain renders with the appearance
 # augmentation (no real-domain image, no label from it).
 rosrun rope_learning_py train_perception --config "$cfg/perception_cpu.yaml" --data data/perception.h5 \
-  --out runs/perception/perception_cpu_appearance.pt --init-checkpoint models/perception_cpu.pt \
+  --out runs/perception/perception_cpu_appearance --init models/perception_cpu.pt \
   --appearance --appearance-basic --epochs 5 --learning-rate 0.0003 --threads 2
-pre=runs/perception/perception_cpu_appearance.pt
+pre=runs/perception/perception_cpu_appearance/checkpoint.pt
 ft() {  # name, extra finetune_perception arguments
   local name=$1; shift
-  rosrun rope_learning_py finetune_perception --config "$cfg/finetune_cpu.yaml" --checkpoint "$pre" \
-    --out "$runs/$name.pt" --threads 1 --quiet "$@" > "$runs/$name.log" 2>&1
+  rosrun rope_learning_py finetune_perception --config "$cfg/finetune_cpu.yaml" --model "$pre" \
+    --out "$runs/$name" --threads 1 --quiet "$@" > "$runs/$name.log" 2>&1
 }
 seq=(--sequences data/finetune/real_sequences_train.h5 --limit-sequences 30 --validation data/finetune/real_sequences_val.h5)
 # The ablation from $pre into $runs: batch norm alone, then the finetuning variants in two lanes
 # side by side, then one evaluation of every model on the test sequences. Arguments, optional: one
-# more variant, LABEL FILE ARGS... (finetuned as $runs/FILE.pt, shown as LABEL).
+# more variant, LABEL FILE ARGS... (finetuned into $runs/FILE/, shown as LABEL).
 ablation() {
   local extra=("$@")
   ft batch_norm "${seq[@]}" --mode batch_norm --epochs 1
@@ -40,9 +40,9 @@ ablation() {
   lane_a & lane_b & wait
   local models=(--model "pretrained=$pre")
   for v in batch_norm image_loss curriculum curriculum_temporal q05:temporal_q05 q20:temporal_q20 q40:temporal_q40; do
-    models+=(--model "${v%%:*}=$runs/${v#*:}.pt")
+    models+=(--model "${v%%:*}=$runs/${v#*:}/checkpoint.pt")
   done
-  if [ ${#extra[@]} -gt 0 ]; then models+=(--model "${extra[0]}=$runs/${extra[1]}.pt"); fi
+  if [ ${#extra[@]} -gt 0 ]; then models+=(--model "${extra[0]}=$runs/${extra[1]}/checkpoint.pt"); fi
   rosrun rope_learning_py eval_finetune --data data/finetune/real_sequences_test.h5 --out "$runs/eval" \
     "${models[@]}" --json | tee "$runs/eval.json"
 }
@@ -53,17 +53,17 @@ ft photos_train --photos "$photos" --photo-split train --mode curriculum --epoch
 ft perception_real_cpu --sequences data/finetune/real_sequences_train.h5 --photos "$photos" --photo-split all &
 wait
 rosrun rope_learning_py eval_photo_perception --photos "$photos" --split heldout --refine --out "$runs/photos_eval" \
-  --model "pretrained=$pre" --model "finetuned=$runs/photos_train.pt" \
-  --model "shipped=$runs/perception_real_cpu.pt" --json | tee "$runs/photos_eval.json"
-rosrun rope_learning_py export_checkpoint --kind perception "$runs/perception_real_cpu.pt" models/perception_real_cpu.pt
-cp "$runs/perception_real_cpu.json" "$runs/perception_real_cpu.png" models/
+  --model "pretrained=$pre" --model "finetuned=$runs/photos_train/checkpoint.pt" \
+  --model "shipped=$runs/perception_real_cpu/checkpoint.pt" --json | tee "$runs/photos_eval.json"
+rosrun rope_learning_py export_checkpoint --kind perception --model "$runs/perception_real_cpu" \
+  --out models --name perception_real_cpu
 # The ablation again from twice as long a pretraining (10 epochs, cosine over the 10), with a
 # variant rendering the loss at sigma 4 px: runs/finetune_e10/, the README's second table.
-pre=runs/perception/perception_cpu_appearance_e10.pt
+pre=runs/perception/perception_cpu_appearance_e10/checkpoint.pt
 runs=runs/finetune_e10
 mkdir -p "$runs"
 rosrun rope_learning_py train_perception --config "$cfg/perception_cpu.yaml" --data data/perception.h5 \
-  --out "$pre" --init-checkpoint models/perception_cpu.pt \
+  --out "$(dirname "$pre")" --init models/perception_cpu.pt \
   --appearance --appearance-basic --epochs 10 --learning-rate 0.0003 --threads 2
 ablation sigma4 temporal_sigma4 --sigma-px 4
 # Which factor of the real domain the pretraining fails on: the test sequences again (seed 6001,
@@ -79,12 +79,12 @@ for f in "${factors[@]}" all; do
 done
 # The pretraining that answers it: 4 more epochs from the 10-epoch model with the augmentation's
 # independent rope and table colours and the wide arm, then the ablation from it (runs/finetune_colours/).
-pre=runs/perception/perception_cpu_colours.pt
+pre=runs/perception/perception_cpu_colours/checkpoint.pt
 rosrun rope_learning_py train_perception --config "$cfg/perception_cpu.yaml" --data data/perception.h5 \
-  --out "$pre" --init-checkpoint runs/perception/perception_cpu_appearance_e10.pt \
+  --out "$(dirname "$pre")" --init runs/perception/perception_cpu_appearance_e10/checkpoint.pt \
   --appearance --epochs 4 --learning-rate 0.00015 --threads 2
 rosrun rope_learning_py eval_factors "${data[@]}" --model plain=models/perception_cpu.pt \
-  --model appearance_e10=runs/perception/perception_cpu_appearance_e10.pt --model colours=$pre \
+  --model appearance_e10=runs/perception/perception_cpu_appearance_e10/checkpoint.pt --model colours=$pre \
   --out runs/finetune_factors --json | tee runs/finetune_factors/eval.json
 runs=runs/finetune_colours
 mkdir -p "$runs"
@@ -95,9 +95,9 @@ runs=runs/finetune_colours_frozen
 mkdir -p "$runs"
 ft curriculum_temporal "${seq[@]}" --freeze-batch-norm & ft temporal_sigma4 "${seq[@]}" --sigma-px 4 --freeze-batch-norm & wait
 rosrun rope_learning_py eval_finetune --data data/finetune/real_sequences_test.h5 --out "$runs/eval" --model "pretrained=$pre" \
-  --model "curriculum_temporal=$runs/curriculum_temporal.pt" --model "sigma4=$runs/temporal_sigma4.pt" --json | tee "$runs/eval.json"
+  --model "curriculum_temporal=$runs/curriculum_temporal/checkpoint.pt" --model "sigma4=$runs/temporal_sigma4/checkpoint.pt" --json | tee "$runs/eval.json"
 # Where the image loss's nearest minimum lies: three of the recoloured ablation's models with their
 # predictions also refined by refine_image (rows NAME+refine): runs/finetune_colours/eval_refine/.
 runs=runs/finetune_colours
 rosrun rope_learning_py eval_finetune --data data/finetune/real_sequences_test.h5 --out "$runs/eval_refine" --model "pretrained=$pre" \
-  --model "curriculum_temporal=$runs/curriculum_temporal.pt" --model "sigma4=$runs/temporal_sigma4.pt" --refine --json | tee "$runs/eval_refine.json"
+  --model "curriculum_temporal=$runs/curriculum_temporal/checkpoint.pt" --model "sigma4=$runs/temporal_sigma4/checkpoint.pt" --refine --json | tee "$runs/eval_refine.json"

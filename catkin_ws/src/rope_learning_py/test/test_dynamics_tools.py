@@ -36,20 +36,20 @@ def dataset(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def trained(dataset, tmp_path_factory):
-    out = tmp_path_factory.mktemp("trained") / "tiny.pt"
-    result = train(dataset, out)
+    out = tmp_path_factory.mktemp("trained") / "tiny" / "checkpoint.pt"
+    result = train(dataset, out.parent)
     assert result.returncode == 0, result.stderr
     return out, result
 
 
-def train(dataset, out, *extra):
+def train(dataset, run, *extra):
     return rosrun(
         "rope_learning_py",
         "train_dynamics",
         "--data",
         dataset,
         "--out",
-        out,
+        run,
         "--hidden",
         8,
         "--epochs",
@@ -71,7 +71,7 @@ def test_train_writes_checkpoint_curve_and_card_then_resumes(dataset, trained):
     out, result = trained
     assert "training bilstm on 3 sequences" in result.stdout
     assert out.with_suffix(".png").stat().st_size > 1000
-    card = json.loads(out.with_suffix(".json").read_text())
+    card = json.loads((out.parent / "card.json").read_text())
     assert card["data"]["sequences"] == 6 and card["data"]["seed"] == 5
     assert card["command"].startswith("train_dynamics --data")
     assert card["config"]["hidden"] == 8 and card["config"]["model"] == "bilstm"
@@ -79,35 +79,35 @@ def test_train_writes_checkpoint_curve_and_card_then_resumes(dataset, trained):
     assert [h["epoch"] for h in history] == [1, 2, 3]
     assert history[-1]["train_loss"] < history[0]["train_loss"]
 
-    again = train(dataset, out)
+    again = train(dataset, out.parent)
     assert again.returncode == 0, again.stderr
     assert "resuming" in again.stdout and "after epoch 3 of 3" in again.stdout
     assert "epoch 1/3" not in again.stdout
 
-    other = train(dataset, out, "--rollout-steps", 2)
+    other = train(dataset, out.parent, "--rollout-steps", 2)
     assert other.returncode != 0
     assert "was made with config" in other.stderr and "Traceback" not in other.stderr
 
 
 def test_eval_prints_one_json_line_and_writes_csv_and_plot(dataset, trained, tmp_path):
-    mlp = tmp_path / "m.pt"
-    made = train(dataset, mlp, "--model", "mlp")
+    mlp = tmp_path / "m" / "checkpoint.pt"
+    made = train(dataset, mlp.parent, "--architecture", "mlp", "--json")
     assert made.returncode == 0, made.stderr
+    assert json.loads(made.stdout)["epoch"] == 3  # --json: the final metrics, one line
     result = rosrun(
         "rope_learning_py",
         "eval_dynamics",
-        "--checkpoint",
+        "--model",
         f"net={trained[0]}",
+        "--model",
         f"mlp={mlp}",
         "--data",
         dataset,
         "--horizon",
         5,
         "--json",
-        "--csv",
-        tmp_path / "e.csv",
-        "--plot",
-        tmp_path / "e.png",
+        "--out",
+        tmp_path / "eval",
     )
     assert result.returncode == 0, result.stderr
     lines = [line for line in result.stdout.splitlines() if line.strip()]
@@ -118,49 +118,61 @@ def test_eval_prints_one_json_line_and_writes_csv_and_plot(dataset, trained, tmp
         m = figures["models"][name]
         assert 0.0 <= m["rollout_avg_dev_1_m"] <= m["rollout_max_dev_1_m"]
         assert m["rollout_avg_dev_5_m"] > 0.0 and m["one_step_avg_dev_m"] > 0.0
-    rows = (tmp_path / "e.csv").read_text().splitlines()
+    rows = (tmp_path / "eval" / "eval_dynamics.csv").read_text().splitlines()
     assert rows[0].startswith("model,step,avg_dev_mean_m") and len(rows) == 1 + 3 * 5
-    assert (tmp_path / "e.png").stat().st_size > 1000
+    assert (tmp_path / "eval" / "eval_dynamics.png").stat().st_size > 1000
 
 
 def test_tools_refuse_bad_input_with_a_message(dataset, trained, tmp_path):
     result = rosrun(
-        "rope_learning_py", "eval_dynamics", "--checkpoint", tmp_path / "none.pt", "--data", dataset
+        "rope_learning_py",
+        "eval_dynamics",
+        "--model",
+        tmp_path / "none.pt",
+        "--data",
+        dataset,
+        "--out",
+        tmp_path / "e",
     )
     assert result.returncode == 1 and "does not exist" in result.stderr
     result = rosrun(
         "rope_learning_py",
         "eval_dynamics",
-        "--checkpoint",
+        "--model",
         trained[0],
         "--data",
         dataset,
         "--horizon",
         50,
+        "--out",
+        tmp_path / "e",
     )
     assert result.returncode == 1 and "horizon is 50, expected 1..5" in result.stderr
     result = rosrun(
         "rope_learning_py",
         "eval_dynamics",
-        "--checkpoint",
+        "--model",
         f"net={trained[0]}",
+        "--model",
         f"net={trained[0]}",
         "--data",
         dataset,
+        "--out",
+        tmp_path / "e",
     )
-    assert result.returncode == 2 and "--checkpoint: two are named 'net'" in result.stderr
+    assert result.returncode == 2 and "--model: two are named 'net'" in result.stderr
     result = rosrun(
         "rope_learning_py",
         "train_dynamics",
         "--data",
         tmp_path / "none.h5",
         "--out",
-        tmp_path / "x.pt",
+        tmp_path / "x",
     )
     assert (
         result.returncode == 1 and "dataset" in result.stderr and "does not exist" in result.stderr
     )
-    result = train(dataset, tmp_path / "y.pt", "--fraction", 1.5)
+    result = train(dataset, tmp_path / "y", "--fraction", 1.5)
     assert result.returncode == 1 and "fraction is 1.5" in result.stderr
 
 
@@ -168,8 +180,8 @@ def test_bench_reports_network_and_simulator_side_by_side(trained):
     result = rosrun(
         "rope_learning_py",
         "bench_dynamics",
-        "--checkpoint",
-        trained[0],
+        "--model",
+        f"tiny={trained[0]}",
         "--sim-actions",
         5,
         "--repeats",

@@ -192,16 +192,16 @@ def test_sequences_load_as_frames_and_neighbouring_pairs(sequences, tmp_path):
 
 
 def test_finetune_and_evaluation_tools_end_to_end(sequences, tmp_path):
-    out = tmp_path / "ft.pt"
+    out = tmp_path / "ft" / "checkpoint.pt"  # in the run folder, with checkpoint.png, card.json
     common = [
-        "--checkpoint",
+        "--model",
         MODEL,
         "--sequences",
         sequences,
         "--validation",
         sequences,
         "--out",
-        out,
+        out.parent,
         "--pairs-per-batch",
         3,
         "--quantile",
@@ -212,7 +212,7 @@ def test_finetune_and_evaluation_tools_end_to_end(sequences, tmp_path):
     ]
     first = rosrun("rope_learning_py", "finetune_perception", *common, "--epochs", 1)
     assert first.returncode == 0, first.stderr
-    card = json.loads(out.with_suffix(".json").read_text())
+    card = json.loads((out.parent / "card.json").read_text())
     entry = card["final"]
     assert entry["epoch"] == 1 and entry["effective"] >= entry["below"] > 0
     assert math.isfinite(entry["val_rms_m"]) and out.with_suffix(".png").stat().st_size > 1000
@@ -220,7 +220,7 @@ def test_finetune_and_evaluation_tools_end_to_end(sequences, tmp_path):
     again = rosrun("rope_learning_py", "finetune_perception", *common, "--epochs", 2)
     assert again.returncode == 0, again.stderr
     assert "resuming" in again.stdout + again.stderr
-    history = json.loads(out.with_suffix(".json").read_text())["history"]
+    history = json.loads((out.parent / "card.json").read_text())["history"]
     assert [h["epoch"] for h in history] == [1, 2]
     assert history[0]["initial_threshold"] == history[1]["initial_threshold"]
     # Refused: a resume with other options, no data at all.
@@ -228,19 +228,21 @@ def test_finetune_and_evaluation_tools_end_to_end(sequences, tmp_path):
         "rope_learning_py", "finetune_perception", *common, "--epochs", 2, "--mode", "curriculum"
     )
     assert other.returncode == 1 and "remove the file" in other.stderr
-    nothing = rosrun("rope_learning_py", "finetune_perception", "--checkpoint", MODEL, "--out", out)
-    assert nothing.returncode != 0
+    nothing = rosrun(
+        "rope_learning_py", "finetune_perception", "--model", MODEL, "--out", out.parent
+    )
+    assert nothing.returncode == 2 and "give --sequences and/or --photos" in nothing.stderr
     # batch_norm mode: the weights stay, the batch norms' statistics are the new frames'.
-    bn_out = tmp_path / "bn.pt"
+    bn_out = tmp_path / "bn" / "checkpoint.pt"
     bn = rosrun(
         "rope_learning_py",
         "finetune_perception",
-        "--checkpoint",
+        "--model",
         MODEL,
         "--sequences",
         sequences,
         "--out",
-        bn_out,
+        bn_out.parent,
         "--mode",
         "batch_norm",
         "--epochs",
@@ -258,13 +260,13 @@ def test_finetune_and_evaluation_tools_end_to_end(sequences, tmp_path):
     assert all(torch.equal(before[k], after[k]) for k in weights)
     assert any(not torch.allclose(before[k], after[k]) for k in stats)
     # --freeze-batch-norm: the other way round, the statistics stay and the weights move.
-    frozen_out = tmp_path / "frozen.pt"
+    frozen_out = tmp_path / "frozen" / "checkpoint.pt"
     frozen = rosrun(
         "rope_learning_py",
         "finetune_perception",
         *common,
         "--out",  # the last --out is the one taken
-        frozen_out,
+        frozen_out.parent,
         "--freeze-batch-norm",
         "--epochs",
         1,

@@ -54,7 +54,7 @@ def trained(dataset, tmp_path_factory):
     folder = tmp_path_factory.mktemp("trained")
     config = folder / "tiny.yaml"
     config.write_text(TINY_CONFIG)
-    out = folder / "tiny.pt"
+    out = folder / "tiny" / "checkpoint.pt"  # in the run folder, with checkpoint.png, card.json
     result = rosrun(
         "rope_learning_py",
         "train_perception",
@@ -63,7 +63,7 @@ def trained(dataset, tmp_path_factory):
         "--data",
         dataset,
         "--out",
-        out,
+        out.parent,
         "--quiet",
     )
     assert result.returncode == 0, result.stderr
@@ -122,7 +122,7 @@ def test_distance_loss_and_aux_head_train_and_bad_values_are_refused(dataset, tm
 def test_training_writes_checkpoint_curves_and_card_and_resumes(trained, dataset):
     out, config, result = trained
     assert out.with_suffix(".png").stat().st_size > 1000
-    card = json.loads(out.with_suffix(".json").read_text())
+    card = json.loads((out.parent / "card.json").read_text())
     assert card["config"]["kind"] == "coarse_to_fine" and card["config"]["widths"] == [
         4,
         4,
@@ -133,6 +133,7 @@ def test_training_writes_checkpoint_curves_and_card_and_resumes(trained, dataset
     assert card["data"]["train_images"] == 12 and card["data"]["validation_images"] == 12
     assert card["data"]["seed"] == 7 and card["command"].startswith("train_perception")
     assert card["metrics"]["epoch"] == 2 and card["metrics"]["val_rms_m"] > 0
+    assert card["checkpoint"] == "checkpoint.pt"
     payload = torch.load(out, weights_only=True)
     assert [h["epoch"] for h in payload["history"]] == [1, 2]
     again = rosrun(
@@ -143,7 +144,7 @@ def test_training_writes_checkpoint_curves_and_card_and_resumes(trained, dataset
         "--data",
         dataset,
         "--out",
-        out,
+        out.parent,
         "--quiet",
     )
     assert again.returncode == 0, again.stderr
@@ -156,12 +157,26 @@ def test_training_writes_checkpoint_curves_and_card_and_resumes(trained, dataset
         "--data",
         dataset,
         "--out",
-        out,
+        out.parent,
         "--learning-rate",
         0.01,
         "--quiet",
     )
     assert refused.returncode == 1 and "remove the file or pass another --out" in refused.stderr
+    summary = rosrun(
+        "rope_learning_py",
+        "train_perception",
+        "--config",
+        config,
+        "--data",
+        dataset,
+        "--out",
+        out.parent,
+        "--quiet",
+        "--json",
+    )
+    assert summary.returncode == 0, summary.stderr
+    assert json.loads(summary.stdout)["epoch"] == 2  # one line: the final metrics
 
 
 def test_training_errors_exit_1_with_the_reason(dataset, tmp_path):
@@ -175,7 +190,7 @@ def test_training_errors_exit_1_with_the_reason(dataset, tmp_path):
         "--data",
         dataset,
         "--out",
-        tmp_path / "x.pt",
+        tmp_path / "x",
     )
     assert result.returncode == 1 and "colour" in result.stderr
     result = rosrun(
@@ -184,9 +199,19 @@ def test_training_errors_exit_1_with_the_reason(dataset, tmp_path):
         "--data",
         tmp_path / "none.h5",
         "--out",
-        tmp_path / "x.pt",
+        tmp_path / "x",
     )
     assert result.returncode == 1 and "does not exist" in result.stderr
+    usage = rosrun(
+        "rope_learning_py",
+        "train_perception",
+        "--data",
+        tmp_path / "none.h5",
+        "--out",
+        tmp_path / "x",
+        "--appearance-basic",
+    )
+    assert usage.returncode == 2 and "--appearance-basic needs --appearance" in usage.stderr
 
 
 def test_eval_prints_one_json_line_and_writes_overlays(trained, dataset, tmp_path):
@@ -194,12 +219,12 @@ def test_eval_prints_one_json_line_and_writes_overlays(trained, dataset, tmp_pat
     result = rosrun(
         "rope_learning_py",
         "eval_perception",
-        "--checkpoint",
+        "--model",
         out,
         "--data",
         dataset,
         "--json",
-        "--overlays",
+        "--out",
         tmp_path / "ov",
         "--overlay-count",
         3,
@@ -223,10 +248,11 @@ def test_eval_prints_one_json_line_and_writes_overlays(trained, dataset, tmp_pat
         sum(g["images"] * g["rms_m"] ** 2 for g in groups) / 24, metrics["rms_m"] ** 2, rel_tol=1e-5
     )
     assert len(list((tmp_path / "ov").glob("overlay_*.png"))) == 3
-    text = rosrun("rope_learning_py", "eval_perception", "--checkpoint", out, "--data", dataset)
+    assert json.loads((tmp_path / "ov" / "results.json").read_text())["rms_m"] == metrics["rms_m"]
+    text = rosrun("rope_learning_py", "eval_perception", "--model", out, "--data", dataset)
     assert text.returncode == 0 and "RMS" in text.stdout and "off the rope" in text.stdout
     assert "true rope crossing itself" in text.stdout
-    bad = rosrun("rope_learning_py", "eval_perception", "--checkpoint", dataset, "--data", dataset)
+    bad = rosrun("rope_learning_py", "eval_perception", "--model", dataset, "--data", dataset)
     assert bad.returncode == 1 and "cannot be read" in bad.stderr
 
 
@@ -234,7 +260,7 @@ def test_eval_measures_the_tracking_mode(trained, dataset):
     out, _, _ = trained
 
     def tracking(error, *extra):
-        args = ["--checkpoint", out, "--data", dataset, "--json", "--tracking-error-m", error]
+        args = ["--model", out, "--data", dataset, "--json", "--tracking-error-m", error]
         return rosrun("rope_learning_py", "eval_perception", *args, *extra)
 
     near, far = tracking(0.0), tracking(0.5)
@@ -244,12 +270,12 @@ def test_eval_measures_the_tracking_mode(trained, dataset):
     assert far["rms_m"] > near["rms_m"]
     assert json.loads(tracking(0.5, "--seed", 0).stdout)["rms_m"] == far["rms_m"]
     bad = tracking(-0.1)
-    assert bad.returncode == 1 and "--tracking-error-m is -0.1" in bad.stderr
+    assert bad.returncode == 2 and "--tracking-error-m is -0.1" in bad.stderr
 
 
 def test_eval_with_the_eight_symmetries(trained, dataset):
     out, _, _ = trained
-    args = ["--checkpoint", out, "--data", dataset, "--json", "--limit", 8]
+    args = ["--model", out, "--data", dataset, "--json", "--limit", 8]
     one = rosrun("rope_learning_py", "eval_perception", *args)
     eight = rosrun("rope_learning_py", "eval_perception", *args, "--symmetries", 8)
     assert one.returncode == 0 and eight.returncode == 0, one.stderr + eight.stderr
@@ -263,9 +289,9 @@ def test_eval_with_the_eight_symmetries(trained, dataset):
 
 def test_eval_tracking_compares_checkpoints_with_the_given_chain(trained, dataset, tmp_path):
     out, _, _ = trained
-    plot = tmp_path / "tracking.png"
-    args = ["--checkpoint", f"tiny={out}", "--data", dataset, "--errors-m", 0, 0.05]
-    result = rosrun("rope_learning_py", "eval_tracking", *args, "--plot", plot, "--json")
+    plot = tmp_path / "tracking" / "tracking.png"
+    args = ["--model", f"tiny={out}", "--data", dataset, "--errors-m", 0, 0.05]
+    result = rosrun("rope_learning_py", "eval_tracking", *args, "--out", plot.parent, "--json")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert report["images"] == 24 and set(report["results"]) == {"tiny", "given chain"}
@@ -275,7 +301,7 @@ def test_eval_tracking_compares_checkpoints_with_the_given_chain(trained, datase
     assert 0 < given[0]["rms_m"] < 0.02 < given[1]["rms_m"]
     assert plot.stat().st_size > 0
     bad = rosrun("rope_learning_py", "eval_tracking", *args[:4], "--errors-m", -0.01)
-    assert bad.returncode == 1 and "--errors-m has [-0.01]" in bad.stderr
+    assert bad.returncode == 2 and "--errors-m has [-0.01]" in bad.stderr
 
 
 def test_estimate_image_on_a_non_square_image(trained, tmp_path):
@@ -287,37 +313,37 @@ def test_estimate_image_on_a_non_square_image(trained, tmp_path):
     result = rosrun(
         "rope_learning_py",
         "estimate_image",
-        "--checkpoint",
+        "--model",
         out,
         "--image",
         path,
         "--out",
-        tmp_path / "est.json",
-        "--overlay",
-        tmp_path / "est.png",
+        tmp_path / "est",
+        "--json",
     )
     assert result.returncode == 0, result.stderr
-    estimate = json.loads((tmp_path / "est.json").read_text())
+    estimate = json.loads((tmp_path / "est" / "state.json").read_text())
+    assert json.loads(result.stdout) == estimate
     assert np.asarray(estimate["points_px"]).shape == (65, 2) and estimate["symmetries"] == 1
-    args = ["--checkpoint", out, "--image", path, "--out", tmp_path / "est8.json"]
+    args = ["--model", out, "--image", path, "--out", tmp_path / "est8"]
     eight = rosrun("rope_learning_py", "estimate_image", *args, "--symmetries", 8)
     assert eight.returncode == 0, eight.stderr
-    estimate8 = json.loads((tmp_path / "est8.json").read_text())
+    estimate8 = json.loads((tmp_path / "est8" / "state.json").read_text())
     assert estimate8["symmetries"] == 8 and np.isfinite(estimate8["points_px"]).all()
     assert np.asarray(estimate["points_m"]).shape == (65, 2)
     assert estimate["image_size"] == [420, 300]
-    assert (tmp_path / "est.png").stat().st_size > 1000
+    assert (tmp_path / "est" / "overlay.png").stat().st_size > 1000
     # --refine: on the network's 224 x 224 input (default) and on the input image itself.
     for where in ("network", "input"):
         refined = rosrun(
             "rope_learning_py",
             "estimate_image",
-            "--checkpoint",
+            "--model",
             out,
             "--image",
             path,
             "--out",
-            tmp_path / f"refined_{where}.json",
+            tmp_path / f"refined_{where}",
             "--refine",
             "--refine-at",
             where,
@@ -325,7 +351,7 @@ def test_estimate_image_on_a_non_square_image(trained, tmp_path):
             5,
         )
         assert refined.returncode == 0, refined.stderr
-        estimate = json.loads((tmp_path / f"refined_{where}.json").read_text())
+        estimate = json.loads((tmp_path / f"refined_{where}" / "state.json").read_text())
         points = np.asarray(estimate["points_px"])
         assert points.shape == (65, 2) and np.isfinite(points).all()
         assert np.asarray(estimate["network_points_px"]).shape == (65, 2)
@@ -335,12 +361,12 @@ def test_estimate_image_on_a_non_square_image(trained, tmp_path):
     missing = rosrun(
         "rope_learning_py",
         "estimate_image",
-        "--checkpoint",
+        "--model",
         out,
         "--image",
         tmp_path / "none.png",
         "--out",
-        tmp_path / "x.json",
+        tmp_path / "x",
     )
     assert missing.returncode == 1 and "cannot be read" in missing.stderr
 
@@ -354,7 +380,7 @@ def test_bench_prints_one_json_line(trained, tmp_path):
         "cpu",
         "--batches",
         "1,2",
-        "--checkpoint",
+        "--model",
         checkpoint,
         "--min-seconds",
         0,
@@ -376,7 +402,7 @@ def test_bench_prints_one_json_line(trained, tmp_path):
     assert all(ms > 0 for ms in cases.values())
     bad = rosrun("rope_learning_py", "bench_perception", "--presets", "gpu")
     assert bad.returncode == 2 and "'gpu'" in bad.stderr
-    missing = rosrun("rope_learning_py", "bench_perception", "--checkpoint", tmp_path / "no.pt")
+    missing = rosrun("rope_learning_py", "bench_perception", "--model", tmp_path / "no.pt")
     assert missing.returncode == 2 and "no.pt" in missing.stderr
 
 
@@ -401,3 +427,27 @@ def test_bench_times_training_steps_of_configs_side_by_side(tmp_path):
     bad.write_text("training:\n  batch_size: 4\n  colour: red\n")
     refused = rosrun("rope_learning_py", "bench_perception", "--train-config", bad)
     assert refused.returncode == 2 and "colour" in refused.stderr
+
+
+def test_export_takes_the_run_folder_and_ships_checkpoint_card_and_curves(trained, tmp_path):
+    from rope_learning.perception.inference import load_perception_model  # noqa: PLC0415
+
+    out, _, _ = trained
+    args = ["--kind", "perception", "--model", out.parent, "--out", tmp_path / "models"]
+    result = rosrun("rope_learning_py", "export_checkpoint", *args, "--name", "tiny", "--json")
+    assert result.returncode == 0, result.stderr
+    written = json.loads(result.stdout)["written"]
+    shipped = tmp_path / "models" / "tiny.pt"
+    assert written == [
+        str(shipped),
+        str(shipped.with_suffix(".json")),
+        str(shipped.with_suffix(".png")),
+    ]
+    assert "optimizer" not in torch.load(shipped, weights_only=True)
+    assert json.loads(shipped.with_suffix(".json").read_text())["checkpoint"] == "tiny.pt"
+    load_perception_model(shipped)
+    bad = rosrun("rope_learning_py", "export_checkpoint", *args, "--name", "a/b")
+    assert bad.returncode == 2 and "--name is 'a/b'" in bad.stderr
+    missing = [*args[:2], "--model", tmp_path / "none", *args[4:], "--name", "x"]
+    gone = rosrun("rope_learning_py", "export_checkpoint", *missing)
+    assert gone.returncode == 1 and "none" in gone.stderr

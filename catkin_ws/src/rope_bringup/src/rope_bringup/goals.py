@@ -119,14 +119,15 @@ def goal_from_image(
     if not pathlib.Path(image).is_file():
         raise GoalError(f"--image {image} is not a file")
     with tempfile.TemporaryDirectory() as tmp:
-        out = pathlib.Path(tmp, "goal.json")
-        command = ["rosrun", "rope_learning_py", "estimate_image", "--checkpoint", checkpoint]
+        out = pathlib.Path(tmp, "estimate")
+        command = ["rosrun", "rope_learning_py", "estimate_image", "--model", checkpoint]
         command += ["--image", image, "--out", str(out), "--workspace-m", str(workspace_m)]
         command += ["--symmetries", str(symmetries)]
         if refine:
             command.append("--refine")
         _run(command, f"estimate_image on {image}")
-        return points_from_json(out.read_text(), f"estimate_image on {image}")
+        text = (out / "state.json").read_text()
+        return points_from_json(text, f"estimate_image on {image}")
 
 
 def default_checkpoint() -> str:
