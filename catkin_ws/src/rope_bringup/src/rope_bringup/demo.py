@@ -25,6 +25,7 @@ from cv_bridge import CvBridge
 from sensor_msgs.msg import Image
 
 from rope_bringup import goals, trial_analysis
+from rope_common import overlays
 from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
 from rope_common.metrics import deviation
 from rope_common.topdown_camera import TopDownCamera
@@ -57,13 +58,9 @@ def draw(
 ) -> np.ndarray:
     out = cv2.cvtColor(image_rgb, cv2.COLOR_RGB2BGR).copy()
     if points_m is not None:
-        px = np.round(camera.table_to_pixel(points_m)).astype(np.int32)
-        cv2.polylines(out, [px.reshape(-1, 1, 2)], False, color, 1, cv2.LINE_AA)
-        for p in px[::8]:
-            cv2.circle(out, tuple(int(v) for v in p), 2, color, -1, cv2.LINE_AA)
-    out = cv2.resize(out, (448, 448), interpolation=cv2.INTER_NEAREST)
-    cv2.putText(out, label, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 2, cv2.LINE_AA)
-    return out
+        overlays.draw_chain(out, camera.table_to_pixel(points_m), color, dots_every=8)
+    out = overlays.enlarged(out, size=(448, 448))
+    return overlays.put_label(out, label, (8, 24), 0.7, 2)
 
 
 def contact_sheet(

@@ -1,5 +1,6 @@
 """Using a trained perception network on images from anywhere: fitting an image of any size to the
-network's 224 x 224 input and mapping the points back, and drawing overlays.
+network's 224 x 224 input and mapping the points back; loading a trained network and predicting
+(the 8 symmetries, the tracking mode). Overlays are drawn by rope_common.overlays.
 
 Fitting: the image is padded to a square (the shorter side on both ends, replicating the edge
 pixels, so nothing of the rope is cut off and the padding looks like the table beside it), then
@@ -159,35 +160,3 @@ def fit_image(rgb: np.ndarray) -> tuple[np.ndarray, Fit]:
     interpolation = cv2.INTER_AREA if side > SIZE else cv2.INTER_LINEAR
     fitted = cv2.resize(square, (SIZE, SIZE), interpolation=interpolation)
     return np.ascontiguousarray(fitted), Fit(side, left, top)
-
-
-def draw_overlay(
-    rgb: np.ndarray,
-    predicted_px: np.ndarray,
-    truth_px: np.ndarray | None = None,
-    scale: int = 2,
-    label: str = "",
-) -> np.ndarray:
-    """The image enlarged ``scale`` times with the prediction (green, dots on its points) and the
-    truth (blue) drawn over it; returns RGB."""
-    big = cv2.resize(rgb, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
-
-    def chain(points, colour, dots):
-        pts = np.round((np.asarray(points) + 0.5) * scale - 0.5).astype(np.int32)
-        cv2.polylines(big, [pts.reshape(-1, 1, 2)], False, colour, 1, cv2.LINE_AA)
-        if dots:
-            for p in pts:
-                cv2.circle(big, tuple(int(c) for c in p), 2, colour, -1, cv2.LINE_AA)
-            cv2.circle(big, tuple(int(c) for c in pts[0]), 4, colour, 1, cv2.LINE_AA)
-
-    if truth_px is not None:
-        chain(truth_px, (0, 80, 255), False)
-    chain(predicted_px, (0, 170, 0), True)
-    if label:
-        cv2.putText(big, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
-    return big
-
-
-def save_rgb(path, rgb: np.ndarray) -> None:
-    if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
-        raise OSError(f"could not write {path}")
