@@ -31,7 +31,8 @@ add_library(${PROJECT_NAME}
   src/camera_renderer.cpp
   src/dataset_generator.cpp
   src/rope_params.cpp
-  src/rope_world.cpp)
+  src/rope_world.cpp
+  src/rope_world_gripper.cpp)
 # The ROS-free library links the ROS-free cores it uses, not ${catkin_LIBRARIES} (roscpp).
 set(CORE_LIBRARIES ${catkin_LIBRARIES})
 list(FILTER CORE_LIBRARIES INCLUDE REGEX "(rope_common_core|panda_model)")
@@ -44,7 +45,7 @@ foreach(tool bench_sim contact_sheet generate_dataset rope_state_for_seed)
   # roslib: the tools find config/rope.yaml through ros::package
   target_link_libraries(${tool} ${PROJECT_NAME} ${catkin_LIBRARIES})
 endforeach()
-add_executable(sim_node src/nodes/sim_node.cpp)
+add_executable(sim_node src/nodes/sim_node.cpp src/nodes/sim_messages.cpp)
 target_link_libraries(sim_node ${PROJECT_NAME} ${catkin_LIBRARIES})
 add_dependencies(sim_node ${catkin_EXPORTED_TARGETS})
 

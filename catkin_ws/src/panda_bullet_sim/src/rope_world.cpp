@@ -9,17 +9,19 @@
 #include <BulletSoftBody/btSoftRigidDynamicsWorld.h>
 #include <btBulletDynamicsCommon.h>
 
+#include "bullet_eigen.h"
+
 namespace panda_bullet_sim {
 namespace {
 
-constexpr double kGravity = 9.81;             // m/s^2
+constexpr double kGravity = 9.81;  // m/s^2
 // Thick, so that the signed distance field Bullet samples around the table (on a coarse voxel
 // grid) is the distance to the top face everywhere near it: with a thin table, the field inside it
 // interpolates towards the bottom face and a node pressed slightly in falls through.
-constexpr double kTableThickness = 1.0;       // m
-constexpr double kSdfVoxelM = 0.05;           // m, voxel of that field
-constexpr double kGripperRadius = 0.01;       // m, the gripper body (it collides with nothing)
-constexpr int kStabilityCheckEvery = 10;      // steps
+constexpr double kTableThickness = 1.0;   // m
+constexpr double kSdfVoxelM = 0.05;       // m, voxel of that field
+constexpr double kGripperRadius = 0.01;   // m, the gripper body (it collides with nothing)
+constexpr int kStabilityCheckEvery = 10;  // steps
 
 template <typename... Parts>
 std::string join(const Parts&... parts) {
@@ -27,9 +29,6 @@ std::string join(const Parts&... parts) {
   (text << ... << parts);
   return text.str();
 }
-
-btVector3 toBt(const Eigen::Vector3d& v) { return btVector3(v.x(), v.y(), v.z()); }
-Eigen::Vector3d toEigen(const btVector3& v) { return {v.x(), v.y(), v.z()}; }
 
 }  // namespace
 
@@ -174,12 +173,13 @@ void RopeWorld::reset(const rope_common::Polyline& planar) {
   const double length = rope_common::polylineLength(planar);
   if (!(length > 1e-6)) throw std::invalid_argument("reset polyline has zero length");
   const Eigen::RowVector2d centroid = planar.colwise().mean();
-  const rope_common::Polyline scaled =
-      (planar.rowwise() - centroid) * (params_.length_m / length) + centroid.replicate(planar.rows(), 1);
+  const rope_common::Polyline scaled = (planar.rowwise() - centroid) * (params_.length_m / length) +
+                                       centroid.replicate(planar.rows(), 1);
   const double half = params_.workspace_m / 2.0;
   const double extent = scaled.cwiseAbs().maxCoeff();
   if (extent > half)
-    throw std::invalid_argument(join("reset state reaches ", extent, " m from the table origin "
+    throw std::invalid_argument(join("reset state reaches ", extent,
+                                     " m from the table origin "
                                      "(after scaling to the rope's length), outside the ",
                                      params_.workspace_m, " m workspace"));
   const rope_common::Polyline nodes2d = rope_common::resamplePolyline(scaled, params_.num_nodes);
@@ -265,83 +265,6 @@ ActionReport RopeWorld::applyAction(int node, const Eigen::Vector2d& displacemen
   return report;
 }
 
-void RopeWorld::moveGripperTo(const Eigen::Vector3d& target, ActionReport& report) {
-  const Eigen::Vector3d from = gripperPosition();
-  const double distance = (target - from).norm();
-  if (distance < 1e-9) return;
-  // A cosine speed profile: its peak, pi/2 times the mean, stays at max_speed_mps.
-  const double duration = M_PI / 2.0 * distance / params_.max_speed_mps;
-  const int steps = std::max(1, static_cast<int>(std::ceil(duration / params_.time_step_s)));
-  for (int k = 1; k <= steps; ++k) {
-    const double s = 0.5 - 0.5 * std::cos(M_PI * k / steps);
-    setGripperPosition(from + s * (target - from));
-    step();
-    ++report.steps;
-  }
-}
-
-void RopeWorld::setGripperPosition(const Eigen::Vector3d& tcp_m) {
-  btTransform pose;
-  pose.setIdentity();
-  pose.setOrigin(toBt(tcp_m));
-  gripper_motion_->setWorldTransform(pose);
-}
-
-Eigen::Vector3d RopeWorld::gripperPosition() const {
-  btTransform pose;
-  gripper_motion_->getWorldTransform(pose);
-  return toEigen(pose.getOrigin());
-}
-
-void RopeWorld::placeGripper(const Eigen::Vector3d& tcp_m) {
-  // Moves the body itself, not only its motion state, and without a jump in its velocity: the
-  // anchor's offset is taken from the body's pose when it is made.
-  btTransform pose;
-  pose.setIdentity();
-  pose.setOrigin(toBt(tcp_m));
-  gripper_motion_->setWorldTransform(pose);
-  gripper_->setWorldTransform(pose);
-  gripper_->setInterpolationWorldTransform(pose);
-  gripper_->setLinearVelocity(btVector3(0, 0, 0));
-}
-
-int RopeWorld::grasp(double capture_radius_m) {
-  release();
-  placeGripper(gripperPosition());
-  const btVector3 tcp = toBt(gripperPosition());
-  int best = -1;
-  double best_distance = capture_radius_m;
-  for (int j = 0; j < rope_->m_nodes.size(); ++j) {
-    const double d = (rope_->m_nodes[j].m_x - tcp).length();
-    if (d <= best_distance) {
-      best = j;
-      best_distance = d;
-    }
-  }
-  if (best < 0) return -1;
-  rope_->appendAnchor(best, gripper_.get(), false, 1.0);
-  grasped_sim_node_ = best;
-  return graspedNode();
-}
-
-void RopeWorld::release() {
-  // btSoftBody::removeAnchor removes only deformable-solver anchors (Bullet 3): remove the
-  // classic anchor by hand, and clear the node's "attached" flag, without which Bullet never
-  // lets it touch the table again.
-  if (grasped_sim_node_ >= 0) {
-    btSoftBody::Node* node = &rope_->m_nodes[grasped_sim_node_];
-    for (int a = rope_->m_anchors.size() - 1; a >= 0; --a)
-      if (rope_->m_anchors[a].m_node == node) rope_->m_anchors.removeAtIndex(a);
-    node->m_battach = 0;
-  }
-  grasped_sim_node_ = -1;
-}
-
-int RopeWorld::graspedNode() const {
-  if (grasped_sim_node_ < 0) return -1;
-  return static_cast<int>(std::lround(grasped_sim_node_ * 64.0 / (params_.num_nodes - 1)));
-}
-
 void RopeWorld::step() {
   world_->stepSimulation(params_.time_step_s, 0);
   sim_time_s_ += params_.time_step_s;
@@ -364,22 +287,23 @@ void RopeWorld::checkStable() const {
   for (int j = 0; j < rope_->m_nodes.size(); ++j) {
     const btVector3& x = rope_->m_nodes[j].m_x;
     if (!std::isfinite(x.x()) || !std::isfinite(x.y()) || !std::isfinite(x.z()))
-      throw RopeInstabilityError(join("rope node ", j, " is at (", x.x(), ", ", x.y(), ", ",
-                                      x.z(), "): the simulation diverged"));
+      throw RopeInstabilityError(join("rope node ", j, " is at (", x.x(), ", ", x.y(), ", ", x.z(),
+                                      "): the simulation diverged"));
     if (x.z() < -params_.radius_m)
-      throw RopeInstabilityError(join("rope node ", j, " is ", -x.z(),
-                                      " m under the table surface"));
+      throw RopeInstabilityError(
+          join("rope node ", j, " is ", -x.z(), " m under the table surface"));
   }
   if (stretched()) {
     const double length = currentLength();
-    throw RopeStretchError(join("rope is stretched to ", length, " m, ",
-                                    100.0 * (length / params_.length_m - 1.0), " % over its ",
-                                    params_.length_m, " m (max_stretch ",
-                                    100.0 * params_.max_stretch, " %)"));
+    throw RopeStretchError(join(
+        "rope is stretched to ", length, " m, ", 100.0 * (length / params_.length_m - 1.0),
+        " % over its ", params_.length_m, " m (max_stretch ", 100.0 * params_.max_stretch, " %)"));
   }
 }
 
-bool RopeWorld::stretched() const { return currentLength() > params_.length_m * (1.0 + params_.max_stretch); }
+bool RopeWorld::stretched() const {
+  return currentLength() > params_.length_m * (1.0 + params_.max_stretch);
+}
 
 rope_common::RopePoints RopeWorld::state() const {
   // Equal steps of rest arc length (the rope's material coordinate): point i is always the same

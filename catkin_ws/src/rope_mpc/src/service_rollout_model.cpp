@@ -13,7 +13,8 @@ rope_common::RolloutResult call(ros::NodeHandle& nh, const std::string& service,
                                 const rope_common::RopePoints& start,
                                 const std::vector<int>& grasp_nodes,
                                 const std::vector<Displacements>& sequences,
-                                const std::optional<rope_common::RopePoints>& goal, bool with_states) {
+                                const std::optional<rope_common::RopePoints>& goal,
+                                bool with_states) {
   const int k = static_cast<int>(sequences.size());
   const int t = k > 0 ? static_cast<int>(sequences.front().rows()) : 0;
   rope_common::RolloutBatch batch;
@@ -44,13 +45,31 @@ std::vector<double> ServiceRolloutModel::costs(const rope_common::RopePoints& st
                                                const std::vector<int>& grasp_nodes,
                                                const std::vector<Displacements>& sequences,
                                                const rope_common::RopePoints& goal) {
-  const rope_common::RolloutResult result = call(nh_, service_, start, grasp_nodes, sequences, goal, false);
+  const rope_common::RolloutResult result =
+      call(nh_, service_, start, grasp_nodes, sequences, goal, false);
   return {result.costs.data(), result.costs.data() + result.costs.size()};
 }
 
 ServiceRolloutModel::States ServiceRolloutModel::states(const rope_common::RopePoints& start,
-                                                        int grasp_node, const Displacements& actions) {
+                                                        int grasp_node,
+                                                        const Displacements& actions) {
   return call(nh_, service_, start, {grasp_node}, {actions}, std::nullopt, true).states;
+}
+
+rope_msgs::ActionPlan toActionPlan(const Plan& plan, const ServiceRolloutModel::States& predicted,
+                                   const ros::Time& stamp) {
+  rope_msgs::ActionPlan msg;
+  msg.header.stamp = stamp;
+  msg.header.frame_id = "table";
+  for (int t = 0; t < plan.actions.rows(); ++t) {
+    rope_common::RopeActionData action;
+    action.grasp_node = plan.grasp_node;
+    action.displacement_m = plan.actions.row(t).transpose();
+    msg.actions.push_back(rope_common::ropeActionToMsg(action));
+    msg.predicted_states.push_back(rope_common::eigenToRopeState(predicted[t], stamp));
+  }
+  msg.predicted_cost = static_cast<float>(plan.predicted_cost);
+  return msg;
 }
 
 }  // namespace rope_mpc

@@ -1,6 +1,5 @@
 // sim_node: the simulated Panda cell. Thin adapter over RopeWorld, PandaKinematics,
 // CameraRenderer and JointTrajectory: reads parameters, converts messages, runs the physics.
-#include <atomic>
 #include <chrono>
 #include <mutex>
 #include <optional>
@@ -8,93 +7,44 @@
 #include <thread>
 
 #include <actionlib/server/simple_action_server.h>
-#include <geometry_msgs/TransformStamped.h>
 #include <ros/package.h>
 #include <ros/ros.h>
 #include <rosgraph_msgs/Clock.h>
-#include <sensor_msgs/CameraInfo.h>
-#include <sensor_msgs/Image.h>
-#include <sensor_msgs/JointState.h>
-#include <sensor_msgs/image_encodings.h>
 #include <std_srvs/SetBool.h>
 #include <tf2_ros/static_transform_broadcaster.h>
 #include <tf2_ros/transform_broadcaster.h>
 #include <visualization_msgs/MarkerArray.h>
 
 #include "panda_bullet_sim/camera_renderer.h"
-#include "panda_model/joint_trajectory.h"
 #include "panda_bullet_sim/rope_world.h"
 #include "panda_bullet_sim/sim_config.h"
-#include "rope_common/rope_markers.h"
+#include "panda_model/joint_trajectory.h"
 #include "rope_common/node_params.h"
+#include "rope_common/rope_markers.h"
 #include "rope_common/rope_msgs_conversions.h"
 #include "rope_msgs/FollowTrajectoryAction.h"
 #include "rope_msgs/Grasp.h"
 #include "rope_msgs/Release.h"
 #include "rope_msgs/ResetRope.h"
+#include "sim_messages.h"
 
 namespace panda_bullet_sim {
 namespace {
 
 using panda_model::JointTrajectory;
 using panda_model::TrajectoryCheck;
-using panda_model::TrajectoryPoint;
-
-using panda_model::kJointNames;
 
 template <typename T>
 T param(ros::NodeHandle& pnh, const std::string& name, const T& fallback) {
   return rope_common::loggedParam(pnh, name, fallback);
 }
 
-Eigen::Vector3d vectorParam(ros::NodeHandle& nh, const std::string& name, const Eigen::Vector3d& fallback) {
-  std::vector<double> v;
-  if (!nh.getParam(name, v)) {
-    ROS_INFO_STREAM("~" << name << " = [" << fallback.transpose() << "] (default)");
-    return fallback;
-  }
-  if (v.size() != 3) {
-    ROS_FATAL_STREAM("~" << name << " has " << v.size() << " values, expected 3");
-    throw std::invalid_argument(name);
-  }
-  return {v[0], v[1], v[2]};
-}
-
-geometry_msgs::TransformStamped toTransform(const Eigen::Isometry3d& pose, const std::string& parent,
-                                            const std::string& child, const ros::Time& stamp) {
-  geometry_msgs::TransformStamped t;
-  t.header.stamp = stamp;
-  t.header.frame_id = parent;
-  t.child_frame_id = child;
-  t.transform.translation.x = pose.translation().x();
-  t.transform.translation.y = pose.translation().y();
-  t.transform.translation.z = pose.translation().z();
-  const Eigen::Quaterniond q(pose.linear());
-  t.transform.rotation.x = q.x();
-  t.transform.rotation.y = q.y();
-  t.transform.rotation.z = q.z();
-  t.transform.rotation.w = q.w();
-  return t;
-}
-
-sensor_msgs::Image toImage(const cv::Mat& rgb, const ros::Time& stamp, const std::string& frame) {
-  sensor_msgs::Image image;
-  image.header.stamp = stamp;
-  image.header.frame_id = frame;
-  image.height = static_cast<std::uint32_t>(rgb.rows);
-  image.width = static_cast<std::uint32_t>(rgb.cols);
-  image.encoding = sensor_msgs::image_encodings::RGB8;
-  image.step = static_cast<std::uint32_t>(rgb.cols * 3);
-  image.data.assign(rgb.data, rgb.data + rgb.total() * 3);
-  return image;
-}
-
 class SimNode {
  public:
   SimNode(ros::NodeHandle& nh, ros::NodeHandle& pnh)
       : nh_(nh), action_server_(nh, "panda/follow_trajectory", false) {
-    std::string params_file = param<std::string>(pnh, "rope_params",
-        ros::package::getPath("panda_bullet_sim") + "/config/rope.yaml");
+    std::string params_file = param<std::string>(
+        pnh, "rope_params", ros::package::getPath("panda_bullet_sim") + "/config/rope.yaml");
     std::vector<std::string> overrides;
     pnh.getParam("rope_overrides", overrides);
     RopeParams rope = loadRopeParams(params_file, overrides);
@@ -132,8 +82,9 @@ class SimNode {
     renderer_ = std::make_unique<CameraRenderer>(rope_common::TopDownCamera(rope.workspace_m),
                                                  rope.radius_m, kinematics_);
     std::mt19937_64 look_rng(seed_);
-    appearance_ = parseDomain(domain) == Domain::kReal ? Appearance::randomReal(look_rng, rope.workspace_m)
-                                                       : Appearance::plain();
+    appearance_ = parseDomain(domain) == Domain::kReal
+                      ? Appearance::randomReal(look_rng, rope.workspace_m)
+                      : Appearance::plain();
     appearance_.draw_arm = true;
     q_ = PandaLimits::ready();
     world_->setGripperPosition(kinematics_.tcpPoseInTable(q_).translation());
@@ -156,7 +107,8 @@ class SimNode {
     action_server_.start();
 
     static_tf_.sendTransform(toTransform(base, "table", "panda_link0", ros::Time(0)));
-    static_tf_.sendTransform(toTransform(camera_.pose_in_table, "table", "camera_optical", ros::Time(0)));
+    static_tf_.sendTransform(
+        toTransform(camera_.pose_in_table, "table", "camera_optical", ros::Time(0)));
   }
 
   /// A new random rope after a failed simulation step (caller holds mutex_).
@@ -208,8 +160,9 @@ class SimNode {
           }
           if (stretched_since_s_ < 0.0) stretched_since_s_ = world_->simTime();
           if (world_->simTime() - stretched_since_s_ > stretch_reset_s_) {
-            ROS_ERROR_STREAM("the rope stayed stretched for " << stretch_reset_s_
-                             << " s (~stretch_reset_s): " << error.what() << "; resetting the rope");
+            ROS_ERROR_STREAM("the rope stayed stretched for "
+                             << stretch_reset_s_ << " s (~stretch_reset_s): " << error.what()
+                             << "; resetting the rope");
             resetAfterInstability();
           }
         } catch (const RopeInstabilityError& error) {
@@ -220,8 +173,10 @@ class SimNode {
         simulated += dt;
       }
       if (finished) {
-        if (finished->error_code == 0) action_server_.setSucceeded(*finished);
-        else action_server_.setAborted(*finished, finished->message);
+        if (finished->error_code == 0)
+          action_server_.setSucceeded(*finished);
+        else
+          action_server_.setAborted(*finished, finished->message);
       }
       if (use_sim_time_) {
         sim_time = ros::Time(1.0 + simulated);
@@ -238,8 +193,9 @@ class SimNode {
         publish(use_sim_time_ ? sim_time : ros::Time::now());
       }
       if (real_time_factor_ > 0.0) {
-        const auto due = wall_start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                          std::chrono::duration<double>(simulated / real_time_factor_));
+        const auto due =
+            wall_start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                             std::chrono::duration<double>(simulated / real_time_factor_));
         std::this_thread::sleep_until(due);
       }
     }
@@ -256,41 +212,24 @@ class SimNode {
       state = world_->state();
       q = q_;
     }
-    sensor_msgs::JointState joints;
-    joints.header.stamp = stamp;
-    for (int j = 0; j < kPandaJoints; ++j) {
-      joints.name.push_back(kJointNames[j]);
-      joints.position.push_back(q[j]);
-    }
-    joints_pub_.publish(joints);
-    tf_.sendTransform(toTransform(kinematics_.baseInTable().inverse() * kinematics_.tcpPoseInTable(q),
-                                  "panda_link0", "panda_tcp", stamp));
+    joints_pub_.publish(toJointState(q, stamp));
+    tf_.sendTransform(
+        toTransform(kinematics_.baseInTable().inverse() * kinematics_.tcpPoseInTable(q),
+                    "panda_link0", "panda_tcp", stamp));
     const rope_msgs::RopeState msg = rope_common::eigenToRopeState(state, stamp);
     state_pub_.publish(msg);
     if (markers_pub_.getNumSubscribers() > 0)
       markers_pub_.publish(rope_common::ropeStateMarkers(msg, "state_true", 0.0F, 0.8F, 0.0F,
                                                          2.0 * world_->params().radius_m));
     if (image_pub_.getNumSubscribers() > 0 || info_pub_.getNumSubscribers() > 0) {
-      const cv::Mat image = renderer_->renderPerspective(nodes, appearance_, q, camera_, noise_rng_);
+      const cv::Mat image =
+          renderer_->renderPerspective(nodes, appearance_, q, camera_, noise_rng_);
       image_pub_.publish(toImage(image, stamp, "camera_optical"));
-      info_pub_.publish(cameraInfo(stamp));
+      info_pub_.publish(toCameraInfo(camera_, stamp));
     }
     if (publish_topdown_ && topdown_pub_.getNumSubscribers() > 0)
-      topdown_pub_.publish(toImage(renderer_->renderTopDown(nodes, appearance_, q, noise_rng_), stamp, "table"));
-  }
-
-  sensor_msgs::CameraInfo cameraInfo(const ros::Time& stamp) const {
-    sensor_msgs::CameraInfo info;
-    info.header.stamp = stamp;
-    info.header.frame_id = "camera_optical";
-    info.width = static_cast<std::uint32_t>(camera_.width);
-    info.height = static_cast<std::uint32_t>(camera_.height);
-    info.distortion_model = "plumb_bob";
-    info.D = {0, 0, 0, 0, 0};
-    info.K = {camera_.fx, 0, camera_.cx, 0, camera_.fy, camera_.cy, 0, 0, 1};
-    info.R = {1, 0, 0, 0, 1, 0, 0, 0, 1};
-    info.P = {camera_.fx, 0, camera_.cx, 0, 0, camera_.fy, camera_.cy, 0, 0, 0, 1, 0};
-    return info;
+      topdown_pub_.publish(
+          toImage(renderer_->renderTopDown(nodes, appearance_, q, noise_rng_), stamp, "table"));
   }
 
   bool onReset(rope_msgs::ResetRope::Request& request, rope_msgs::ResetRope::Response& response) {
@@ -300,7 +239,8 @@ class SimNode {
         std::mt19937_64 rng(request.seed);
         world_->resetRandom(rng);
       } else {
-        const rope_common::RopePoints points = rope_common::ropeStateToEigen(request.state, "ResetRope.state");
+        const rope_common::RopePoints points =
+            rope_common::ropeStateToEigen(request.state, "ResetRope.state");
         world_->reset(points);
       }
     } catch (const std::exception& error) {
@@ -321,7 +261,8 @@ class SimNode {
     if (!paused_until_) return false;
     if (std::chrono::steady_clock::now() < *paused_until_) return true;
     paused_until_.reset();
-    ROS_WARN_STREAM("sim/pause lapsed after " << pause_timeout_s_ << " s (~pause_timeout_s); running again");
+    ROS_WARN_STREAM("sim/pause lapsed after " << pause_timeout_s_
+                                              << " s (~pause_timeout_s); running again");
     return false;
   }
 
@@ -343,7 +284,8 @@ class SimNode {
                     std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                         std::chrono::duration<double>(pause_timeout_s_));
     response.success = true;
-    response.message = "paused for at most " + std::to_string(pause_timeout_s_) + " s (~pause_timeout_s)";
+    response.message =
+        "paused for at most " + std::to_string(pause_timeout_s_) + " s (~pause_timeout_s)";
     return true;
   }
 
@@ -354,9 +296,11 @@ class SimNode {
     response.success = node >= 0;
     if (node < 0) {
       const Eigen::Vector3d tcp = world_->gripperPosition();
-      const double nearest = (world_->nodePositions().rowwise() - tcp.transpose()).rowwise().norm().minCoeff();
-      response.message = "no rope node between the fingers: the nearest is " + std::to_string(nearest) +
-                         " m from the TCP (capture radius " + std::to_string(capture_radius_m_) + " m)";
+      const double nearest =
+          (world_->nodePositions().rowwise() - tcp.transpose()).rowwise().norm().minCoeff();
+      response.message = "no rope node between the fingers: the nearest is " +
+                         std::to_string(nearest) + " m from the TCP (capture radius " +
+                         std::to_string(capture_radius_m_) + " m)";
       ROS_WARN_STREAM("grasp: " << response.message);
     }
     return true;
@@ -373,34 +317,12 @@ class SimNode {
   void onGoal() {
     const auto goal = action_server_.acceptNewGoal();
     std::lock_guard<std::mutex> lock(mutex_);
-    const trajectory_msgs::JointTrajectory& msg = goal->trajectory;
-    // Map the message's joint order onto panda_joint1..7.
-    std::vector<int> index(kPandaJoints, -1);
-    for (std::size_t i = 0; i < msg.joint_names.size(); ++i)
-      for (int j = 0; j < kPandaJoints; ++j)
-        if (msg.joint_names[i] == kJointNames[j]) index[j] = static_cast<int>(i);
-    for (int j = 0; j < kPandaJoints; ++j) {
-      if (index[j] < 0 || msg.joint_names.size() != kPandaJoints)
-        return reject(-1, "joint_names must be panda_joint1..7 (got " + std::to_string(msg.joint_names.size()) +
-                              " names, " + kJointNames[j] + (index[j] < 0 ? " missing)" : ")"));
+    JointTrajectory trajectory;
+    try {
+      trajectory = trajectoryFromMsg(goal->trajectory);
+    } catch (const std::invalid_argument& error) {
+      return reject(-1, error.what());
     }
-    std::vector<TrajectoryPoint> points;
-    for (std::size_t p = 0; p < msg.points.size(); ++p) {
-      const auto& in = msg.points[p];
-      if (in.positions.size() != kPandaJoints)
-        return reject(-1, "point " + std::to_string(p) + " has " + std::to_string(in.positions.size()) +
-                              " positions, expected 7");
-      TrajectoryPoint point;
-      for (int j = 0; j < kPandaJoints; ++j) point.positions[j] = in.positions[index[j]];
-      if (in.velocities.size() == kPandaJoints)
-        for (int j = 0; j < kPandaJoints; ++j) point.velocities.push_back(in.velocities[index[j]]);
-      else if (!in.velocities.empty())
-        return reject(-1, "point " + std::to_string(p) + " has " + std::to_string(in.velocities.size()) +
-                              " velocities, expected 0 or 7");
-      point.time_from_start_s = in.time_from_start.toSec();
-      points.push_back(point);
-    }
-    JointTrajectory trajectory(points);
     const TrajectoryCheck check = trajectory.check(q_);
     if (!check.ok()) return reject(static_cast<int>(check.error), check.message);
     trajectory_ = trajectory;
@@ -416,24 +338,19 @@ class SimNode {
   void onPreempt() {
     // Called by the action server with its lock held (the same thread may take it again).
     std::lock_guard<std::mutex> lock(mutex_);
-    if (trajectory_active_) action_server_.setPreempted(endTrajectory(-6, "preempted"), "preempted");
+    if (trajectory_active_)
+      action_server_.setPreempted(endTrajectory(-6, "preempted"), "preempted");
   }
 
   void reject(int code, const std::string& message) {
     ROS_ERROR_STREAM("follow_trajectory rejected: " << message);
-    rope_msgs::FollowTrajectoryResult result;
-    result.error_code = code;
-    result.message = message;
-    action_server_.setAborted(result, message);
+    action_server_.setAborted(trajectoryResult(code, message), message);
   }
 
   // Called with mutex_ held: ends the running trajectory and returns its result.
   rope_msgs::FollowTrajectoryResult endTrajectory(int code, const std::string& message) {
     trajectory_active_ = false;
-    rope_msgs::FollowTrajectoryResult result;
-    result.error_code = code;
-    result.message = message;
-    return result;
+    return trajectoryResult(code, message);
   }
 
   ros::NodeHandle nh_;
@@ -450,14 +367,15 @@ class SimNode {
   double trajectory_start_s_ = 0.0;
   bool trajectory_active_ = false;
   unsigned seed_ = 0;
-  double stretch_reset_s_ = 5.0;  ///< how long a stretched rope is left alone before a reset
+  double stretch_reset_s_ = 5.0;     ///< how long a stretched rope is left alone before a reset
   double stretched_since_s_ = -1.0;  ///< world time the rope's stretch began (< 0: not stretched)
-  double pause_timeout_s_ = 60.0;  ///< wall seconds a sim/pause lasts unless renewed or lifted
+  double pause_timeout_s_ = 60.0;    ///< wall seconds a sim/pause lasts unless renewed or lifted
   std::optional<std::chrono::steady_clock::time_point> paused_until_;  ///< set while paused
   double rate_hz_ = 10.0, real_time_factor_ = 1.0, clock_rate_hz_ = 100.0, capture_radius_m_ = 0.02;
   bool publish_topdown_ = false, use_sim_time_ = false;
   std::mt19937_64 noise_rng_{7};
-  ros::Publisher image_pub_, info_pub_, topdown_pub_, joints_pub_, state_pub_, markers_pub_, clock_pub_;
+  ros::Publisher image_pub_, info_pub_, topdown_pub_, joints_pub_, state_pub_, markers_pub_,
+      clock_pub_;
   ros::ServiceServer reset_srv_, grasp_srv_, release_srv_, pause_srv_;
   tf2_ros::TransformBroadcaster tf_;
   tf2_ros::StaticTransformBroadcaster static_tf_;

@@ -5,10 +5,11 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/StdVector>
 #include <ros/node_handle.h>
+#include <Eigen/StdVector>
 
 #include "rope_mpc/mppi_planner.h"
+#include "rope_msgs/ActionPlan.h"
 
 namespace rope_mpc {
 
@@ -17,11 +18,13 @@ namespace rope_mpc {
 /// rope_common::MessageError (it refused, with its message, or answered the wrong lengths).
 class ServiceRolloutModel : public RolloutModel {
  public:
-  using States = std::vector<rope_common::RopePoints, Eigen::aligned_allocator<rope_common::RopePoints>>;
+  using States =
+      std::vector<rope_common::RopePoints, Eigen::aligned_allocator<rope_common::RopePoints>>;
 
   ServiceRolloutModel(ros::NodeHandle& nh, std::string service);
 
-  std::vector<double> costs(const rope_common::RopePoints& start, const std::vector<int>& grasp_nodes,
+  std::vector<double> costs(const rope_common::RopePoints& start,
+                            const std::vector<int>& grasp_nodes,
                             const std::vector<Displacements>& sequences,
                             const rope_common::RopePoints& goal) override;
 
@@ -32,5 +35,10 @@ class ServiceRolloutModel : public RolloutModel {
   ros::NodeHandle nh_;
   std::string service_;
 };
+
+/// The plan as mppi/plan publishes it: its actions and the states predicted after each, stamped
+/// with the observation it was made from, frame `table`.
+rope_msgs::ActionPlan toActionPlan(const Plan& plan, const ServiceRolloutModel::States& predicted,
+                                   const ros::Time& stamp);
 
 }  // namespace rope_mpc

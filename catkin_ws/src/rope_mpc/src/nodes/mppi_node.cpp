@@ -12,8 +12,8 @@
 #include <ros/ros.h>
 #include <std_srvs/SetBool.h>
 
-#include "rope_common/rope_geometry.h"
 #include "rope_common/node_params.h"
+#include "rope_common/rope_geometry.h"
 #include "rope_common/rope_msgs_conversions.h"
 #include "rope_mpc/action_executor.h"
 #include "rope_mpc/arm_client.h"
@@ -79,7 +79,8 @@ class MppiNode {
     nh.param("/workspace_m", workspace_m, 1.0);
     half_workspace_m_ = workspace_m / 2.0;
 
-    executor_ = std::make_unique<ActionExecutor>(panda_model::PandaKinematics(arm_.baseInTable()), exec);
+    executor_ =
+        std::make_unique<ActionExecutor>(panda_model::PandaKinematics(arm_.baseInTable()), exec);
     // Where a grasp just found no rope, or the executor refused to go, is left out for the next
     // ~failed_grasp_memory plans: the estimate there is likely wrong, and the same plan again
     // would fail the same way.
@@ -161,9 +162,10 @@ class MppiNode {
       const RopePoints points = rope_common::ropeStateToEigen(msg, "rope/goal");
       const double outside = points.cwiseAbs().maxCoeff();
       if (outside > half_workspace_m_) {
-        throw rope_common::MessageError("rope/goal.points reach " + std::to_string(outside) +
-                                        " m from the table centre, outside the workspace (half side " +
-                                        std::to_string(half_workspace_m_) + " m)");
+        throw rope_common::MessageError(
+            "rope/goal.points reach " + std::to_string(outside) +
+            " m from the table centre, outside the workspace (half side " +
+            std::to_string(half_workspace_m_) + " m)");
       }
       // Re-read with each goal, so that a trial can set its own budget and tolerance.
       ros::NodeHandle pnh("~");
@@ -224,9 +226,12 @@ class MppiNode {
     ServiceRolloutModel::States predicted;
     const SimPause pause(pause_client_);
     try {
-      if (policy == "mppi") plan = planner_->plan(state, goal, model_);
-      else if (policy == "random_shooting") plan = random_shooting_->plan(state, goal, model_);
-      else plan = greedyPlan(state, goal, max_action_m_, reachable_);
+      if (policy == "mppi")
+        plan = planner_->plan(state, goal, model_);
+      else if (policy == "random_shooting")
+        plan = random_shooting_->plan(state, goal, model_);
+      else
+        plan = greedyPlan(state, goal, max_action_m_, reachable_);
       predicted = model_.states(state, plan.grasp_node, plan.actions);
     } catch (const std::exception& error) {
       planning_time_s_ = (ros::WallTime::now() - started).toSec();
@@ -235,7 +240,7 @@ class MppiNode {
     }
     planning_time_s_ = (ros::WallTime::now() - started).toSec();
     pause.lift();
-    publishPlan(plan, predicted, stamp);
+    plan_pub_.publish(toActionPlan(plan, predicted, stamp));
     if (!execute_) {
       // Plan-only mode (a dry run on the robot): wait for the next observation.
       std::lock_guard<std::mutex> lock(mutex_);
@@ -268,9 +273,11 @@ class MppiNode {
   bool executeAction(const RopePoints& state, int node, const Eigen::Vector2d& displacement) {
     const std::optional<panda_model::JointVector> q = arm_.joints();
     if (!q) return fail("no joint_states received: cannot plan the arm's motion"), false;
-    const int prev = std::max(0, node - 1), next = std::min(rope_common::kNumRopePoints - 1, node + 1);
+    const int prev = std::max(0, node - 1),
+              next = std::min(rope_common::kNumRopePoints - 1, node + 1);
     const Eigen::Vector2d tangent = (state.row(next) - state.row(prev)).transpose();
-    const double yaw = std::atan2(tangent.y(), tangent.x()) + M_PI / 2.0;  // fingers across the rope
+    const double yaw =
+        std::atan2(tangent.y(), tangent.x()) + M_PI / 2.0;  // fingers across the rope
     ExecutionPlan motion;
     try {
       motion = executor_->plan(state.row(node).transpose(), displacement, yaw, *q);
@@ -283,7 +290,8 @@ class MppiNode {
       const std::string problem = arm_.run(s);
       if (!problem.empty()) {
         if (s.kind == ExecutionStep::Kind::kGrasp) rememberFailedGrasp(state.row(node).transpose());
-        if (s.kind == ExecutionStep::Kind::kGrasp || s.name == "carry") arm_.release();  // let go of what is held
+        if (s.kind == ExecutionStep::Kind::kGrasp || s.name == "carry")
+          arm_.release();  // let go of what is held
         clearArm();
         return fail(s.name + ": " + problem), false;
       }
@@ -307,7 +315,8 @@ class MppiNode {
         for (const ExecutionStep& s : executor_->clearOut(*q).steps) {
           const std::string problem = arm_.runTrajectory(s);
           if (!problem.empty()) {
-            ROS_ERROR("clearing the arm after a failed action: %s: %s", s.name.c_str(), problem.c_str());
+            ROS_ERROR("clearing the arm after a failed action: %s: %s", s.name.c_str(),
+                      problem.c_str());
             break;
           }
         }
@@ -324,22 +333,6 @@ class MppiNode {
     ROS_ERROR("%s", message.c_str());
     publishStatus(Status::FAILED, message);
     ros::WallDuration(retry_wait_s_).sleep();
-  }
-
-  void publishPlan(const Plan& plan, const ServiceRolloutModel::States& predicted,
-                   const ros::Time& stamp) {
-    rope_msgs::ActionPlan msg;
-    msg.header.stamp = stamp;
-    msg.header.frame_id = "table";
-    for (int t = 0; t < plan.actions.rows(); ++t) {
-      rope_common::RopeActionData action;
-      action.grasp_node = plan.grasp_node;
-      action.displacement_m = plan.actions.row(t).transpose();
-      msg.actions.push_back(rope_common::ropeActionToMsg(action));
-      msg.predicted_states.push_back(rope_common::eigenToRopeState(predicted[t], stamp));
-    }
-    msg.predicted_cost = static_cast<float>(plan.predicted_cost);
-    plan_pub_.publish(msg);
   }
 
   void publishStatus(std::uint8_t state, const std::string& message) {
