@@ -5,6 +5,8 @@ _rope_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 if [ ! -x "$_rope_root/.venv/bin/python" ] || [ ! -f "$_rope_root/catkin_ws/devel/setup.bash" ]; then
   echo "scripts/env.sh: no .venv or catkin_ws/devel yet; run $_rope_root/scripts/setup first" >&2
   unset _rope_root
+  # return when sourced, exit when run
+  # shellcheck disable=SC2317
   return 1 2>/dev/null || exit 1
 fi
 # The ROS and venv scripts read unset variables: let them, also from a `set -u` script.

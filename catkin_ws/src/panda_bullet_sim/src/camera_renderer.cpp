@@ -10,8 +10,8 @@
 namespace panda_bullet_sim {
 namespace {
 
-constexpr int kSupersample = 4;     // top-down images are drawn 4 x larger, then area-averaged
-constexpr int kShift = 4;           // fixed-point fractional bits for OpenCV's drawing
+constexpr int kSupersample = 4;  // top-down images are drawn 4 x larger, then area-averaged
+constexpr int kShift = 4;        // fixed-point fractional bits for OpenCV's drawing
 constexpr double kShiftScale = 1 << kShift;
 constexpr double kGroundPixelM = 0.002;  // resolution of the ground texture for the perspective
 const cv::Vec3f kArmRgb(235, 235, 232);  // the Panda's white
@@ -135,7 +135,8 @@ Appearance Appearance::randomReal(std::mt19937_64& rng, double workspace_m) {
   // Table first, then a rope colour that stands out from it (real ropes do, or no camera would
   // see them either).
   const bool dark_table = unit(rng) < 0.3;
-  a.table_rgb = hsvToRgb(range(0, 360), range(0.0, 0.35), dark_table ? range(0.15, 0.4) : range(0.6, 1.0));
+  a.table_rgb =
+      hsvToRgb(range(0, 360), range(0.0, 0.35), dark_table ? range(0.15, 0.4) : range(0.6, 1.0));
   for (int attempt = 0; attempt < 50; ++attempt) {
     a.rope_rgb = hsvToRgb(range(0, 360), range(0.4, 1.0), range(0.3, 1.0));
     if (cv::norm(a.rope_rgb - a.table_rgb) > 90.0) break;
@@ -144,7 +145,10 @@ Appearance Appearance::randomReal(std::mt19937_64& rng, double workspace_m) {
   const double style = unit(rng);
   if (style < 0.5) {
     a.rope_rgb2 = hsvToRgb(range(0, 360), range(0.3, 1.0), range(0.4, 1.0));
-    if (style < 0.25) a.stripe_period_m = range(0.02, 0.1); else a.two_halves = true;
+    if (style < 0.25)
+      a.stripe_period_m = range(0.02, 0.1);
+    else
+      a.two_halves = true;
   }
   a.texture_strength = range(0.0, 0.5);
   a.texture_scale_m = range(0.01, 0.2);
@@ -182,7 +186,8 @@ PerspectiveCamera PerspectiveCamera::lookingAt(const Eigen::Vector3d& eye_m,
   return camera;
 }
 
-bool PerspectiveCamera::project(const Eigen::Vector3d& point_table_m, Eigen::Vector2d* pixel) const {
+bool PerspectiveCamera::project(const Eigen::Vector3d& point_table_m,
+                                Eigen::Vector2d* pixel) const {
   const Eigen::Vector3d p = pose_in_table.inverse() * point_table_m;
   if (p.z() <= 1e-6) return false;
   *pixel = Eigen::Vector2d(fx * p.x() / p.z() + cx, fy * p.y() / p.z() + cy);
@@ -218,8 +223,7 @@ std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> CameraRenderer::armSegm
     const Eigen::Vector3d p = base * pose.translation();
     if ((p - chain.back()).norm() > 1e-3) chain.push_back(p);
   }
-  for (std::size_t i = 1; i < chain.size(); ++i)
-    capsules.emplace_back(chain[i - 1], chain[i]);
+  for (std::size_t i = 1; i < chain.size(); ++i) capsules.emplace_back(chain[i - 1], chain[i]);
   // The hand, then two fingers 4 cm apart across the hand's y axis, down to the TCP.
   const Eigen::Isometry3d hand = base * kinematics_.handPose(q);
   const Eigen::Vector3d hand_bottom = hand * Eigen::Vector3d(0, 0, 0.06);
@@ -239,7 +243,8 @@ cv::Mat CameraRenderer::renderGround(const rope_common::Polyline& nodes,
   if (appearance.texture_strength > 0.0) {
     std::mt19937_64 texture_rng(appearance.texture_seed);
     std::uniform_real_distribution<float> unit(0.0F, 1.0F);
-    const int cells = std::max(2, static_cast<int>(std::ceil(extent_m / appearance.texture_scale_m)));
+    const int cells =
+        std::max(2, static_cast<int>(std::ceil(extent_m / appearance.texture_scale_m)));
     cv::Mat coarse(cells, cells, CV_32FC1);
     for (int v = 0; v < cells; ++v)
       for (int u = 0; u < cells; ++u) coarse.at<float>(v, u) = unit(texture_rng);
@@ -256,7 +261,8 @@ cv::Mat CameraRenderer::renderGround(const rope_common::Polyline& nodes,
                         static_cast<int>(d.size_m.y() / 2 * canvas.scale() * kShiftScale));
     const double angle_deg = d.angle_rad * 180.0 / M_PI;
     if (d.ellipse) {
-      cv::ellipse(image, c, axes, angle_deg, 0, 360, toScalar(d.rgb), cv::FILLED, cv::LINE_AA, kShift);
+      cv::ellipse(image, c, axes, angle_deg, 0, 360, toScalar(d.rgb), cv::FILLED, cv::LINE_AA,
+                  kShift);
     } else {
       cv::RotatedRect box(cv::Point2f(c.x / kShiftScale, c.y / kShiftScale),
                           cv::Size2f(axes.width * 2 / kShiftScale, axes.height * 2 / kShiftScale),
@@ -265,7 +271,8 @@ cv::Mat CameraRenderer::renderGround(const rope_common::Polyline& nodes,
       box.points(corners);
       std::vector<cv::Point> polygon;
       for (const auto& p : corners)
-        polygon.emplace_back(static_cast<int>(p.x * kShiftScale), static_cast<int>(p.y * kShiftScale));
+        polygon.emplace_back(static_cast<int>(p.x * kShiftScale),
+                             static_cast<int>(p.y * kShiftScale));
       cv::fillConvexPoly(image, polygon, toScalar(d.rgb), cv::LINE_AA, kShift);
     }
   }
@@ -328,7 +335,8 @@ cv::Mat CameraRenderer::renderTopDown(const rope_common::Polyline& nodes,
       const bool finger = (b - a).norm() < 0.05 && std::min(a.z(), b.z()) < 0.1;
       const double width = finger ? 0.02 : 0.11;
       cv::line(image, canvas.fixedPoint(a.x(), a.y()), canvas.fixedPoint(b.x(), b.y()),
-               toScalar(finger ? kFingerRgb : kArmRgb), canvas.thickness(width), cv::LINE_AA, kShift);
+               toScalar(finger ? kFingerRgb : kArmRgb), canvas.thickness(width), cv::LINE_AA,
+               kShift);
     }
   }
   applyLighting(image, canvas, appearance.light_gradient);
@@ -367,10 +375,12 @@ cv::Mat CameraRenderer::renderPerspective(const rope_common::Polyline& nodes,
       const double depth = ((a + b) / 2 - eye).norm();
       const bool finger = (b - a).norm() < 0.05 && std::min(a.z(), b.z()) < 0.1;
       const double width_px = (finger ? 0.02 : 0.11) * camera.fx / depth;
-      cv::line(image, cv::Point(static_cast<int>(pa.x() * kShiftScale), static_cast<int>(pa.y() * kShiftScale)),
-               cv::Point(static_cast<int>(pb.x() * kShiftScale), static_cast<int>(pb.y() * kShiftScale)),
-               toScalar(finger ? kFingerRgb : kArmRgb), std::max(1, static_cast<int>(width_px)),
-               cv::LINE_AA, kShift);
+      cv::line(
+          image,
+          cv::Point(static_cast<int>(pa.x() * kShiftScale), static_cast<int>(pa.y() * kShiftScale)),
+          cv::Point(static_cast<int>(pb.x() * kShiftScale), static_cast<int>(pb.y() * kShiftScale)),
+          toScalar(finger ? kFingerRgb : kArmRgb), std::max(1, static_cast<int>(width_px)),
+          cv::LINE_AA, kShift);
     }
   }
   addNoise(image, appearance.noise_sigma, noise_rng);

@@ -10,9 +10,9 @@
 
 #include <H5Cpp.h>
 
-#include "panda_model/panda_kinematics.h"
 #include "panda_bullet_sim/rope_world.h"
 #include "panda_bullet_sim/sim_config.h"
+#include "panda_model/panda_kinematics.h"
 
 namespace panda_bullet_sim {
 namespace {
@@ -74,9 +74,9 @@ void writeAttributes(H5::H5File& file, const DatasetConfig& config, long first, 
                        "top-down; image up = table +x, image left = table +y; pixel (i, j) "
                        "centre at (i, j); states in metres in the table frame");
   const Eigen::Vector3d base = defaultBaseInTable().translation();
-  writeStringAttribute(file, "panda_base_in_table_m",
-                       std::to_string(base.x()) + " " + std::to_string(base.y()) + " " +
-                           std::to_string(base.z()));
+  writeStringAttribute(
+      file, "panda_base_in_table_m",
+      std::to_string(base.x()) + " " + std::to_string(base.y()) + " " + std::to_string(base.z()));
 }
 
 H5::DataSet createDataset(H5::H5File& file, const std::string& name, const H5::PredType& type,
@@ -187,10 +187,12 @@ bool generateShard(const DatasetConfig& config, long index, std::atomic<long>* p
     const hsize_t n = static_cast<hsize_t>(count);
     const bool dynamics = config.kind == DatasetKind::kDynamics;
     const hsize_t t1 = static_cast<hsize_t>(config.steps) + 1;
-    H5::DataSet lengths = createDataset(file, "rope_length_m", H5::PredType::NATIVE_FLOAT, {n}, false);
-    H5::DataSet states = dynamics
-        ? createDataset(file, "states", H5::PredType::NATIVE_FLOAT, {n, t1, kPoints, 2}, false)
-        : createDataset(file, "states", H5::PredType::NATIVE_FLOAT, {n, kPoints, 2}, false);
+    H5::DataSet lengths =
+        createDataset(file, "rope_length_m", H5::PredType::NATIVE_FLOAT, {n}, false);
+    H5::DataSet states =
+        dynamics
+            ? createDataset(file, "states", H5::PredType::NATIVE_FLOAT, {n, t1, kPoints, 2}, false)
+            : createDataset(file, "states", H5::PredType::NATIVE_FLOAT, {n, kPoints, 2}, false);
     H5::DataSet images, nodes, deltas;
     const bool with_images = !dynamics || config.images;
     if (with_images)
@@ -208,7 +210,8 @@ bool generateShard(const DatasetConfig& config, long index, std::atomic<long>* p
       const long item = first + k;
       std::mt19937_64 rng = itemGenerator(config.seed, item);
       RopeParams params = config.rope;
-      params.length_m = std::uniform_real_distribution<double>(config.length_min_m, config.length_max_m)(rng);
+      params.length_m =
+          std::uniform_real_distribution<double>(config.length_min_m, config.length_max_m)(rng);
       const rope_common::TopDownCamera camera(params.workspace_m, kImagePx);
       const CameraRenderer renderer(camera, params.radius_m, kinematics);
       Appearance look = config.domain == Domain::kReal
@@ -216,7 +219,8 @@ bool generateShard(const DatasetConfig& config, long index, std::atomic<long>* p
                             : Appearance::plain();
       // The image shows `shown`; `look` drives the generator exactly as without real_without,
       // rendered and discarded so that the noise draws, and with them everything after, match.
-      const Appearance shown = config.real_without.empty() ? look : look.without(config.real_without);
+      const Appearance shown =
+          config.real_without.empty() ? look : look.without(config.real_without);
       auto render = [&](const rope_common::Polyline& rope_nodes, const JointVector& q) {
         if (config.real_without.empty()) return renderer.renderTopDown(rope_nodes, look, q, rng);
         std::mt19937_64 same = rng;
@@ -235,7 +239,8 @@ bool generateShard(const DatasetConfig& config, long index, std::atomic<long>* p
         Eigen::Matrix<float, kPoints, 2, Eigen::RowMajor> out = state.cast<float>();
         writeItem(states, H5::PredType::NATIVE_FLOAT, k, out.data());
         const int node = std::uniform_int_distribution<int>(0, kPoints - 1)(rng);
-        const JointVector q = look.draw_arm ? armAbove(kinematics, state.row(node), rng, parked) : parked;
+        const JointVector q =
+            look.draw_arm ? armAbove(kinematics, state.row(node), rng, parked) : parked;
         const cv::Mat image = render(rope, q);
         writeItem(images, H5::PredType::NATIVE_UINT8, k, image.data);
       } else {
@@ -243,9 +248,11 @@ bool generateShard(const DatasetConfig& config, long index, std::atomic<long>* p
         std::vector<float> seq_states(static_cast<std::size_t>(t1) * kPoints * 2);
         std::vector<std::int16_t> seq_nodes(t_steps);
         std::vector<float> seq_deltas(static_cast<std::size_t>(t_steps) * 2);
-        std::vector<std::uint8_t> seq_images(with_images ? static_cast<std::size_t>(t1) * kImagePx * kImagePx * 3 : 0);
+        std::vector<std::uint8_t> seq_images(
+            with_images ? static_cast<std::size_t>(t1) * kImagePx * kImagePx * 3 : 0);
         std::uniform_int_distribution<int> pick_node(0, kPoints - 1);
-        std::uniform_real_distribution<double> pick_length(config.displacement_min_m, config.displacement_max_m),
+        std::uniform_real_distribution<double> pick_length(config.displacement_min_m,
+                                                           config.displacement_max_m),
             pick_angle(-M_PI, M_PI);
         bool done = false;
         for (int restart = 0; restart < kMaxSequenceRestarts && !done; ++restart) {
@@ -256,10 +263,12 @@ bool generateShard(const DatasetConfig& config, long index, std::atomic<long>* p
             for (int t = 0;; ++t) {
               const rope_common::RopePoints state = world.state();
               Eigen::Matrix<float, kPoints, 2, Eigen::RowMajor> out = state.cast<float>();
-              std::copy(out.data(), out.data() + kPoints * 2, seq_states.begin() + static_cast<long>(t) * kPoints * 2);
+              std::copy(out.data(), out.data() + kPoints * 2,
+                        seq_states.begin() + static_cast<long>(t) * kPoints * 2);
               if (with_images) {
                 const cv::Mat image = render(world.nodePositions(), q);
-                copyImage(image, seq_images.data() + static_cast<std::size_t>(t) * kImagePx * kImagePx * 3);
+                copyImage(image, seq_images.data() +
+                                     static_cast<std::size_t>(t) * kImagePx * kImagePx * 3);
               }
               if (t == t_steps) break;
               for (int draw = 0;; ++draw) {
@@ -277,14 +286,16 @@ bool generateShard(const DatasetConfig& config, long index, std::atomic<long>* p
                 seq_nodes[t] = static_cast<std::int16_t>(node);
                 seq_deltas[2 * t] = static_cast<float>(delta.x());
                 seq_deltas[2 * t + 1] = static_cast<float>(delta.y());
-                if (look.draw_arm) q = armAbove(kinematics, state.row(node).transpose() + delta, rng, parked);
+                if (look.draw_arm)
+                  q = armAbove(kinematics, state.row(node).transpose() + delta, rng, parked);
                 break;
               }
             }
             done = true;
           } catch (const RopeInstabilityError& error) {
             // The sequence is drawn again from where the generator stands: still deterministic.
-            std::fprintf(stderr, "\nitem %ld: %s; drawing the sequence again\n", item, error.what());
+            std::fprintf(stderr, "\nitem %ld: %s; drawing the sequence again\n", item,
+                         error.what());
           }
         }
         if (!done)

@@ -92,7 +92,10 @@ std::string RopeParams::toYaml() const {
   out.precision(17);
   for (const Field& f : fields(copy)) {
     out << f.name << ": ";
-    if (f.real) out << *f.real; else out << *f.integer;
+    if (f.real)
+      out << *f.real;
+    else
+      out << *f.integer;
     out << "\n";
   }
   return out.str();

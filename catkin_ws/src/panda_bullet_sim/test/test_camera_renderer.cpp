@@ -26,7 +26,8 @@ class CameraRendererTest : public ::testing::Test {
 };
 
 TEST_F(CameraRendererTest, PlainTopDownIsRedRopeOnWhiteWhereTheCameraModelSays) {
-  const cv::Mat image = renderer_.renderTopDown(rope_, Appearance::plain(), PandaLimits::ready(), rng_);
+  const cv::Mat image =
+      renderer_.renderTopDown(rope_, Appearance::plain(), PandaLimits::ready(), rng_);
   ASSERT_EQ(image.rows, 224);
   ASSERT_EQ(image.cols, 224);
   ASSERT_EQ(image.type(), CV_8UC3);
@@ -47,7 +48,8 @@ TEST_F(CameraRendererTest, PlainTopDownIsRedRopeOnWhiteWhereTheCameraModelSays) 
 
 TEST_F(CameraRendererTest, PerspectiveViewPutsTheRopeWhereTheProjectionSays) {
   const PerspectiveCamera camera = defaultPerspectiveCamera();
-  const cv::Mat image = renderer_.renderPerspective(rope_, Appearance::plain(), PandaLimits::ready(), camera, rng_);
+  const cv::Mat image =
+      renderer_.renderPerspective(rope_, Appearance::plain(), PandaLimits::ready(), camera, rng_);
   ASSERT_EQ(image.cols, 640);
   ASSERT_EQ(image.rows, 480);
   Eigen::Vector2d pixel;

@@ -57,9 +57,11 @@ TEST(RopeParamsTest, ToYamlRoundTrips) {
 
 TEST(RopeParamsTest, ErrorsNameTheKeyAndValue) {
   expectInvalid([] { loadRopeParams("", {"lenght_m=1"}); }, "unknown rope parameter 'lenght_m'");
-  expectInvalid([] { loadRopeParams("", {"length_m=long"}); }, "length_m is 'long', expected a number");
+  expectInvalid([] { loadRopeParams("", {"length_m=long"}); },
+                "length_m is 'long', expected a number");
   expectInvalid([] { loadRopeParams("", {"num_nodes=70.5"}); }, "num_nodes is '70.5'");
-  expectInvalid([] { loadRopeParams("", {"num_nodes=12"}); }, "num_nodes is 12, expected 65 to 1025");
+  expectInvalid([] { loadRopeParams("", {"num_nodes=12"}); },
+                "num_nodes is 12, expected 65 to 1025");
   expectInvalid([] { loadRopeParams("", {"friction"}); }, "not of the form key=value");
   expectInvalid([] { loadRopeParams("/no/such/file.yaml"); }, "cannot read rope parameters");
   const std::string file = writeTemp("damping: 3\n");

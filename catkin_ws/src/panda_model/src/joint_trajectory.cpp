@@ -44,8 +44,8 @@ TrajectoryCheck JointTrajectory::check(const JointVector& start) const {
       const double v = point.velocities[j];
       if (!(std::abs(v) <= vmax[static_cast<int>(j)] * kVelocitySlack)) {
         std::ostringstream text;
-        text << where.str() << ": panda_joint" << j + 1 << " velocity is " << v
-             << " rad/s, limit " << vmax[static_cast<int>(j)];
+        text << where.str() << ": panda_joint" << j + 1 << " velocity is " << v << " rad/s, limit "
+             << vmax[static_cast<int>(j)];
         return failure(TrajectoryError::kVelocityLimit, text.str());
       }
     }

@@ -13,9 +13,9 @@ struct DhRow {
   double a, d, alpha;
 };
 constexpr DhRow kDh[kPandaJoints + 1] = {
-    {0.0, 0.333, 0.0},         {0.0, 0.0, -M_PI / 2},     {0.0, 0.316, M_PI / 2},
-    {0.0825, 0.0, M_PI / 2},   {-0.0825, 0.384, -M_PI / 2}, {0.0, 0.0, M_PI / 2},
-    {0.088, 0.0, M_PI / 2},    {0.0, 0.107, 0.0},
+    {0.0, 0.333, 0.0},       {0.0, 0.0, -M_PI / 2},       {0.0, 0.316, M_PI / 2},
+    {0.0825, 0.0, M_PI / 2}, {-0.0825, 0.384, -M_PI / 2}, {0.0, 0.0, M_PI / 2},
+    {0.088, 0.0, M_PI / 2},  {0.0, 0.107, 0.0},
 };
 
 // Craig's convention: RotX(alpha) TransX(a) RotZ(theta) TransZ(d).
@@ -35,7 +35,8 @@ constexpr int kMaxIterations = 300;
 }  // namespace
 
 JointVector PandaLimits::positionMin() {
-  return (JointVector() << -2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973).finished();
+  return (JointVector() << -2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973)
+      .finished();
 }
 JointVector PandaLimits::positionMax() {
   return (JointVector() << 2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973).finished();
@@ -93,8 +94,7 @@ std::optional<std::string> PandaKinematics::positionLimitViolation(const JointVe
 }
 
 std::optional<JointVector> PandaKinematics::solve(const Eigen::Isometry3d& target,
-                                                  const JointVector& seed,
-                                                  double* residual) const {
+                                                  const JointVector& seed, double* residual) const {
   const JointVector low = PandaLimits::positionMin(), high = PandaLimits::positionMax();
   const JointVector middle = (low + high) / 2;
   JointVector q = seed.cwiseMax(low).cwiseMin(high);
@@ -123,10 +123,9 @@ std::optional<JointVector> PandaKinematics::solve(const Eigen::Isometry3d& targe
     // Null-space motion toward the middle of the joint ranges keeps away from the limits; it
     // stops near the target, where it would only slow the last digits down.
     const double null_gain = *residual > 1e-3 ? 0.02 : 0.0;
-    const JointVector null_space =
-        (Eigen::Matrix<double, kPandaJoints, kPandaJoints>::Identity() -
-         pseudo_inverse * jacobian) *
-        (null_gain * (middle - q));
+    const JointVector null_space = (Eigen::Matrix<double, kPandaJoints, kPandaJoints>::Identity() -
+                                    pseudo_inverse * jacobian) *
+                                   (null_gain * (middle - q));
     JointVector step = pseudo_inverse * error + null_space;
     const double largest = step.cwiseAbs().maxCoeff();
     if (largest > 0.2) step *= 0.2 / largest;  // radians per iteration

@@ -18,7 +18,8 @@ Polyline resamplePolyline(const Polyline& points, int count) {
   if (points.rows() < 2)
     throw std::invalid_argument("polyline has " + std::to_string(points.rows()) +
                                 " points, expected at least 2");
-  if (count < 2) throw std::invalid_argument("count is " + std::to_string(count) + ", expected >= 2");
+  if (count < 2)
+    throw std::invalid_argument("count is " + std::to_string(count) + ", expected >= 2");
   if (!points.allFinite()) throw std::invalid_argument("polyline has a non-finite point");
   const double total = polylineLength(points);
   if (!(total > 0.0)) throw std::invalid_argument("polyline has zero length");

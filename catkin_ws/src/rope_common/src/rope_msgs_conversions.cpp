@@ -24,8 +24,7 @@ void checkGraspNode(int node, const std::string& field) {
 
 void checkLength(std::size_t actual, std::size_t expected, const std::string& field,
                  const std::string& rule) {
-  if (actual != expected)
-    fail(field, " has ", actual, " values, expected ", rule, " = ", expected);
+  if (actual != expected) fail(field, " has ", actual, " values, expected ", rule, " = ", expected);
 }
 
 std::string frameWithoutSlash(const std::string& frame) {
@@ -106,12 +105,14 @@ std::vector<RopeActionData> actionPlanActions(const rope_msgs::ActionPlan& msg) 
   std::vector<RopeActionData> actions;
   actions.reserve(msg.actions.size());
   for (std::size_t i = 0; i < msg.actions.size(); ++i)
-    actions.push_back(ropeActionFromMsg(msg.actions[i], "ActionPlan.actions[" + std::to_string(i) + "]"));
+    actions.push_back(
+        ropeActionFromMsg(msg.actions[i], "ActionPlan.actions[" + std::to_string(i) + "]"));
   if (!msg.predicted_states.empty() && msg.predicted_states.size() != msg.actions.size())
     fail("ActionPlan.predicted_states has ", msg.predicted_states.size(),
          " states, expected 0 or one per action (", msg.actions.size(), ")");
   for (std::size_t i = 0; i < msg.predicted_states.size(); ++i)
-    validateRopeState(msg.predicted_states[i], "ActionPlan.predicted_states[" + std::to_string(i) + "]");
+    validateRopeState(msg.predicted_states[i],
+                      "ActionPlan.predicted_states[" + std::to_string(i) + "]");
   checkFinite(msg.predicted_cost, "ActionPlan.predicted_cost");
   return actions;
 }

@@ -69,7 +69,8 @@ TEST(BSplineTest, MatchesTheBernsteinFormForFourControlPoints) {
   const Polyline curve = clampedCubicBSpline(control, 11);
   for (int s = 0; s <= 10; ++s) {
     const double t = s / 10.0, m = 1.0 - t;
-    const Eigen::RowVector2d expected = m * m * m * control.row(0) + 3 * m * m * t * control.row(1) +
+    const Eigen::RowVector2d expected = m * m * m * control.row(0) +
+                                        3 * m * m * t * control.row(1) +
                                         3 * m * t * t * control.row(2) + t * t * t * control.row(3);
     EXPECT_TRUE(curve.row(s).isApprox(expected, 1e-12)) << s;
   }
@@ -113,7 +114,8 @@ TEST(PerturbedRopeTest, StaysNearTheStartHasTheLengthAndFits) {
   Polyline control;
   const RopePoints start = resampleToState(randomBSplineRope(start_rng, params, &control));
   std::mt19937_64 same(9);
-  EXPECT_TRUE(resampleToState(perturbedBSplineRope(same, params, control, 0.0)).isApprox(start, 1e-9));
+  EXPECT_TRUE(
+      resampleToState(perturbedBSplineRope(same, params, control, 0.0)).isApprox(start, 1e-9));
   double previous = 0.0;
   for (const double radius : {0.05, 0.15, 0.4}) {
     double total = 0.0;
@@ -130,14 +132,16 @@ TEST(PerturbedRopeTest, StaysNearTheStartHasTheLengthAndFits) {
     previous = mean;
   }
   std::mt19937_64 a(3), b(3);
-  EXPECT_EQ(perturbedBSplineRope(a, params, control, 0.1), perturbedBSplineRope(b, params, control, 0.1));
+  EXPECT_EQ(perturbedBSplineRope(a, params, control, 0.1),
+            perturbedBSplineRope(b, params, control, 0.1));
 }
 
 TEST(PerturbedRopeTest, BadInputThrows) {
   RandomRopeParams params;
   std::mt19937_64 rng(1);
   EXPECT_THROW(perturbedBSplineRope(rng, params, Polyline::Zero(3, 2), 0.1), std::invalid_argument);
-  EXPECT_THROW(perturbedBSplineRope(rng, params, Polyline::Random(6, 2), -0.1), std::invalid_argument);
+  EXPECT_THROW(perturbedBSplineRope(rng, params, Polyline::Random(6, 2), -0.1),
+               std::invalid_argument);
 }
 
 TEST(DeviationTest, AverageAndMaximum) {

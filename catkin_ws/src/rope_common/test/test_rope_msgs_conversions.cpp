@@ -51,7 +51,8 @@ TEST_F(RopeStateConversionTest, ConfidenceRoundTrips) {
 
 TEST_F(RopeStateConversionTest, RejectsWrongPointCount) {
   msg_.points.pop_back();
-  expectMessageError([&] { ropeStateToEigen(msg_); }, "RopeState.points has 64 points, expected 65");
+  expectMessageError([&] { ropeStateToEigen(msg_); },
+                     "RopeState.points has 64 points, expected 65");
 }
 
 TEST_F(RopeStateConversionTest, RejectsNaNAndNamesThePoint) {
@@ -97,14 +98,18 @@ TEST(RopeActionConversionTest, RoundTrip) {
 TEST(RopeActionConversionTest, RejectsNodeOutOfRangeAndNaN) {
   rope_msgs::RopeAction msg;
   msg.grasp_node = 70;
-  expectMessageError([&] { ropeActionFromMsg(msg); }, "RopeAction.grasp_node is 70, expected 0..64");
+  expectMessageError([&] { ropeActionFromMsg(msg); },
+                     "RopeAction.grasp_node is 70, expected 0..64");
   msg.grasp_node = -1;
   expectMessageError([&] { ropeActionFromMsg(msg); }, "grasp_node is -1");
   msg.grasp_node = 3;
   msg.displacement_y_m = std::nan("");
   expectMessageError([&] { ropeActionFromMsg(msg); }, "RopeAction.displacement_y_m is nan");
-  expectMessageError([] { ropeActionToMsg({100000, Eigen::Vector2d::Zero()}); },
-                     "action.grasp_node is 100000");
+  expectMessageError(
+      [] {
+        ropeActionToMsg({100000, Eigen::Vector2d::Zero()});
+      },
+      "action.grasp_node is 100000");
 }
 
 TEST(ActionPlanConversionTest, ChecksActionsAndPredictedStates) {

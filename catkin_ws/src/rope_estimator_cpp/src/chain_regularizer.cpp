@@ -13,10 +13,10 @@ double ChainRegularizer::evaluate(const PixelPoints& points, PixelPoints* gradie
   const Eigen::Index n = points.rows();
   const Eigen::Index segments = n - 1;
   Eigen::VectorXd lengths(segments);
-  for (Eigen::Index j = 0; j < segments; ++j) lengths[j] = (points.row(j + 1) - points.row(j)).norm();
+  for (Eigen::Index j = 0; j < segments; ++j)
+    lengths[j] = (points.row(j + 1) - points.row(j)).norm();
   const double mean = lengths.mean();
-  if (!(mean > 0.0))
-    throw std::invalid_argument("rope has zero length: all its points coincide");
+  if (!(mean > 0.0)) throw std::invalid_argument("rope has zero length: all its points coincide");
   // r_j = l_j / mean - 1 sums to 0, so dR/dl_k = (2 w / mean) (r_k - sum_j r_j^2 / segments).
   const Eigen::VectorXd rel = lengths.array() / mean - 1.0;
   const double sum_sq = rel.squaredNorm();

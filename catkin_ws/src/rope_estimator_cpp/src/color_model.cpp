@@ -3,9 +3,9 @@
 #include "rope_estimator_cpp/vector_math.h"
 
 #include <cmath>
-#include <utility>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 #include <Eigen/Dense>
 
@@ -34,7 +34,8 @@ void TwoClusterColorModel::fit(const Eigen::Matrix<double, 3, Eigen::Dynamic>& c
   const double total = static_cast<double>(colors.cols());
   for (int k = 0; k < 2; ++k) {
     if (!(mass[k] > 1e-9))
-      throw std::invalid_argument(std::string("colour model: the ") + (k == 0 ? "rope" : "background") +
+      throw std::invalid_argument(std::string("colour model: the ") +
+                                  (k == 0 ? "rope" : "background") +
                                   " cluster has no weight (is the rope inside the image?)");
     ColorGaussian& c = clusters_[k];
     c.weight = mass[k] / total;
@@ -42,7 +43,8 @@ void TwoClusterColorModel::fit(const Eigen::Matrix<double, 3, Eigen::Dynamic>& c
     c.covariance = outer[k] / mass[k] - c.mean * c.mean.transpose();
     c.covariance.diagonal().array() += kCovarianceFloor;
     inverse_[k] = c.covariance.inverse();
-    log_normalizer_[k] = std::log(c.weight) - 0.5 * std::log((2.0 * M_PI * c.covariance).determinant());
+    log_normalizer_[k] =
+        std::log(c.weight) - 0.5 * std::log((2.0 * M_PI * c.covariance).determinant());
   }
 }
 

@@ -71,7 +71,8 @@ TwoClusterColorModel ImageLoss::fitToRender(const cv::Mat& rgb32, const RopeRend
     model.ropeResponsibilities(colors, &weights);
     model.fit(colors, weights);
   }
-  if (options_.rope_is_minority && model.rope().weight > model.background().weight) model.swapClusters();
+  if (options_.rope_is_minority && model.rope().weight > model.background().weight)
+    model.swapClusters();
   return model;
 }
 

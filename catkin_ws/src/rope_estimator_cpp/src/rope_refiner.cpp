@@ -15,8 +15,9 @@ const RopeRefinerOptions& checked(const RopeRefinerOptions& options) {
     throw std::invalid_argument("model_refresh is " + std::to_string(options.model_refresh) +
                                 ", expected at least 1");
   if (!(options.slide_px >= 0.0) || !(options.slide_step_px > 0.0))
-    throw std::invalid_argument("slide_px is " + std::to_string(options.slide_px) + " and slide_step_px " +
-                                std::to_string(options.slide_step_px) + ", expected >= 0 and > 0");
+    throw std::invalid_argument("slide_px is " + std::to_string(options.slide_px) +
+                                " and slide_step_px " + std::to_string(options.slide_step_px) +
+                                ", expected >= 0 and > 0");
   return options;
 }
 
@@ -77,7 +78,8 @@ RopeRefiner::RopeRefiner(const RopeRefinerOptions& options)
       loss_(options.loss),
       rigid_loss_(widened(options.loss, options.rigid_sigma_scale)),
       fit_loss_(fitting(options.loss, options.fit_radius_sigmas)),
-      rigid_fit_loss_(widened(fitting(options.loss, options.fit_radius_sigmas), options.rigid_sigma_scale)) {}
+      rigid_fit_loss_(
+          widened(fitting(options.loss, options.fit_radius_sigmas), options.rigid_sigma_scale)) {}
 
 PixelPoints RopeRefiner::rigidAlign(const cv::Mat& rgb32, const PixelPoints& initial,
                                     const ChainRegularizer& regularizer, TargetCache* cache,
@@ -107,7 +109,8 @@ PixelPoints RopeRefiner::rigidAlign(const cv::Mat& rgb32, const PixelPoints& ini
         const ImageLossResult again = held.evaluate(rigid_loss_, rgb32, place(best_q, &turned));
         const PixelPoints& g = again.gradient;
         best_grad << g.col(0).sum(), g.col(1).sum(),
-            (turned.col(0).cwiseProduct(g.col(1)) - turned.col(1).cwiseProduct(g.col(0))).sum() / r_g;
+            (turned.col(0).cwiseProduct(g.col(1)) - turned.col(1).cwiseProduct(g.col(0))).sum() /
+                r_g;
         best_loss = again.loss;
       }
       place(q, &turned);
@@ -222,7 +225,8 @@ RopeRefinerResult RopeRefiner::refine(const cv::Mat& rgb, const PixelPoints& ini
   return result;
 }
 
-std::vector<double> RopeRefiner::crossScore(const cv::Mat& rgb, const std::vector<PixelPoints>& states) const {
+std::vector<double> RopeRefiner::crossScore(const cv::Mat& rgb,
+                                            const std::vector<PixelPoints>& states) const {
   const cv::Mat rgb32 = toFloatRgb(rgb);
   const ChainRegularizer regularizer(options_.regularizer);
   std::vector<TwoClusterColorModel> models;
@@ -235,13 +239,16 @@ std::vector<double> RopeRefiner::crossScore(const cv::Mat& rgb, const std::vecto
   for (const PixelPoints& state : states) {
     PixelPoints unused = PixelPoints::Zero(state.rows(), 2);
     double sum = 0.0;
-    for (const TwoClusterColorModel& model : models) sum += loss_.evaluateWithModel(rgb32, state, model).loss;
-    score.push_back(sum / static_cast<double>(models.size()) + regularizer.evaluate(state, &unused));
+    for (const TwoClusterColorModel& model : models)
+      sum += loss_.evaluateWithModel(rgb32, state, model).loss;
+    score.push_back(sum / static_cast<double>(models.size()) +
+                    regularizer.evaluate(state, &unused));
   }
   return score;
 }
 
-CandidateRefinement RopeRefiner::refineCandidates(const cv::Mat& rgb, const std::vector<PixelPoints>& initials) const {
+CandidateRefinement RopeRefiner::refineCandidates(const cv::Mat& rgb,
+                                                  const std::vector<PixelPoints>& initials) const {
   if (initials.empty()) throw std::invalid_argument("refineCandidates needs at least one start");
   CandidateRefinement out;
   std::vector<PixelPoints> refined;
@@ -250,7 +257,8 @@ CandidateRefinement RopeRefiner::refineCandidates(const cv::Mat& rgb, const std:
     refined.push_back(out.results.back().points);
   }
   out.score = refined.size() > 1 ? crossScore(rgb, refined) : std::vector<double>{0.0};
-  out.best = static_cast<int>(std::min_element(out.score.begin(), out.score.end()) - out.score.begin());
+  out.best =
+      static_cast<int>(std::min_element(out.score.begin(), out.score.end()) - out.score.begin());
   return out;
 }
 

@@ -60,17 +60,19 @@ cv::Mat TopDownRectifier::rectify(const cv::Mat& image) const {
   if (image.cols != camera_.width || image.rows != camera_.height)
     throw std::invalid_argument("image is " + std::to_string(image.cols) + " x " +
                                 std::to_string(image.rows) + ", camera info says " +
-                                std::to_string(camera_.width) + " x " + std::to_string(camera_.height));
+                                std::to_string(camera_.width) + " x " +
+                                std::to_string(camera_.height));
   cv::Mat out;
   cv::remap(image, out, map_x_, map_y_, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
   return out;
 }
 
 Eigen::Vector2d TopDownRectifier::projectTablePoint(const Eigen::Vector2d& xy_m) const {
-  const Eigen::Vector3d p = camera_.pose_in_table.inverse() * Eigen::Vector3d(xy_m.x(), xy_m.y(), 0.0);
+  const Eigen::Vector3d p =
+      camera_.pose_in_table.inverse() * Eigen::Vector3d(xy_m.x(), xy_m.y(), 0.0);
   std::vector<cv::Point2d> pixels;
-  cv::projectPoints(std::vector<cv::Point3d>{{p.x(), p.y(), p.z()}}, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0),
-                    toCv(camera_.k), cv::Mat(camera_.distortion, true), pixels);
+  cv::projectPoints(std::vector<cv::Point3d>{{p.x(), p.y(), p.z()}}, cv::Vec3d(0, 0, 0),
+                    cv::Vec3d(0, 0, 0), toCv(camera_.k), cv::Mat(camera_.distortion, true), pixels);
   return {pixels[0].x, pixels[0].y};
 }
 

@@ -18,7 +18,8 @@ inline PixelPoints wavyRope(int size, double phase = 0.0) {
   std::vector<double> arc(kDense, 0.0);
   for (int i = 0; i < kDense; ++i) {
     const double s = i / (kDense - 1.0);
-    dense.row(i) << 0.15 * size + 0.7 * size * s, 0.5 * size + 0.12 * size * std::sin(2 * M_PI * s + phase);
+    dense.row(i) << 0.15 * size + 0.7 * size * s,
+        0.5 * size + 0.12 * size * std::sin(2 * M_PI * s + phase);
     if (i > 0) arc[i] = arc[i - 1] + (dense.row(i) - dense.row(i - 1)).norm();
   }
   PixelPoints p(65, 2);
@@ -38,9 +39,11 @@ inline cv::Mat drawRope(const PixelPoints& points, int size, const cv::Scalar& r
   cv::Mat image(size, size, CV_8UC3, background);
   constexpr int kShift = 4;
   for (Eigen::Index i = 1; i < points.rows(); ++i)
-    cv::line(image, cv::Point(static_cast<int>(points(i - 1, 0) * 16), static_cast<int>(points(i - 1, 1) * 16)),
-             cv::Point(static_cast<int>(points(i, 0) * 16), static_cast<int>(points(i, 1) * 16)), rope_rgb,
-             thickness, cv::LINE_AA, kShift);
+    cv::line(
+        image,
+        cv::Point(static_cast<int>(points(i - 1, 0) * 16), static_cast<int>(points(i - 1, 1) * 16)),
+        cv::Point(static_cast<int>(points(i, 0) * 16), static_cast<int>(points(i, 1) * 16)),
+        rope_rgb, thickness, cv::LINE_AA, kShift);
   return image;
 }
 

@@ -15,7 +15,8 @@ TEST(ColorModelTest, MStepRecoversTheClustersAndEStepSeparatesThem) {
   Eigen::Matrix<double, 3, Eigen::Dynamic> colors(3, rope + background);
   Eigen::VectorXd w(rope + background);
   for (int i = 0; i < rope + background; ++i) {
-    const Eigen::Vector3d base = i < rope ? Eigen::Vector3d(0.85, 0.1, 0.1) : Eigen::Vector3d(0.95, 0.95, 0.9);
+    const Eigen::Vector3d base =
+        i < rope ? Eigen::Vector3d(0.85, 0.1, 0.1) : Eigen::Vector3d(0.95, 0.95, 0.9);
     colors.col(i) = base + Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
     w[i] = i < rope ? 1.0 : 0.0;
   }
@@ -23,7 +24,8 @@ TEST(ColorModelTest, MStepRecoversTheClustersAndEStepSeparatesThem) {
   model.fit(colors, w);
   EXPECT_NEAR(model.rope().weight, 0.2, 1e-12);
   EXPECT_TRUE(model.rope().mean.isApprox(Eigen::Vector3d(0.85, 0.1, 0.1), 0.02));
-  EXPECT_NEAR(model.rope().covariance(0, 0), 0.03 * 0.03 + TwoClusterColorModel::kCovarianceFloor, 3e-4);
+  EXPECT_NEAR(model.rope().covariance(0, 0), 0.03 * 0.03 + TwoClusterColorModel::kCovarianceFloor,
+              3e-4);
   EXPECT_GT(model.ropeResponsibility({0.8, 0.15, 0.1}), 0.999);
   EXPECT_LT(model.ropeResponsibility({0.95, 0.9, 0.92}), 0.001);
   // The responsibility is a proper posterior: at the midpoint of two equal clusters it is 1/2.
@@ -38,7 +40,8 @@ TEST(ColorModelTest, MStepRecoversTheClustersAndEStepSeparatesThem) {
 
 TEST(ColorModelTest, AnEmptyClusterIsAnError) {
   TwoClusterColorModel model;
-  Eigen::Matrix<double, 3, Eigen::Dynamic> colors = Eigen::Matrix<double, 3, Eigen::Dynamic>::Random(3, 5);
+  Eigen::Matrix<double, 3, Eigen::Dynamic> colors =
+      Eigen::Matrix<double, 3, Eigen::Dynamic>::Random(3, 5);
   EXPECT_THROW(model.fit(colors, Eigen::VectorXd::Zero(5)), std::invalid_argument);
   EXPECT_THROW(model.fit(colors, Eigen::VectorXd::Ones(5)), std::invalid_argument);
   EXPECT_THROW(model.fit(colors, Eigen::VectorXd::Ones(4)), std::invalid_argument);

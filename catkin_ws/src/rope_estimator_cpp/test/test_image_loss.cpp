@@ -35,15 +35,20 @@ void expectGradientMatchesFiniteDifferences(LossKind kind) {
       plus(i, c) += h;
       minus(i, c) -= h;
       const double numeric = (loss.evaluateWithModel(image, plus, at.model).loss -
-                              loss.evaluateWithModel(image, minus, at.model).loss) / (2 * h);
+                              loss.evaluateWithModel(image, minus, at.model).loss) /
+                             (2 * h);
       EXPECT_NEAR(at.gradient(i, c), numeric, 1e-4 * std::max(1.0, std::abs(numeric)))
           << "point " << i << " axis " << c;
     }
   }
 }
 
-TEST(ImageLossTest, GmmGradientMatchesFiniteDifferences) { expectGradientMatchesFiniteDifferences(LossKind::kGmm); }
-TEST(ImageLossTest, L2GradientMatchesFiniteDifferences) { expectGradientMatchesFiniteDifferences(LossKind::kL2); }
+TEST(ImageLossTest, GmmGradientMatchesFiniteDifferences) {
+  expectGradientMatchesFiniteDifferences(LossKind::kGmm);
+}
+TEST(ImageLossTest, L2GradientMatchesFiniteDifferences) {
+  expectGradientMatchesFiniteDifferences(LossKind::kL2);
+}
 
 TEST(ImageLossTest, TheTruthScoresBestAndAnOffsetRopeIsPulledBack) {
   const ImageLoss loss;
@@ -64,7 +69,8 @@ TEST(ImageLossTest, OccludedPixelsExertNoForceWhenClipped) {
   cv::Mat image = drawRope(truth, 128, kRed, kWhite);
   // A white occluder over points 20..40 of the rope.
   const double u0 = truth(20, 0), u1 = truth(40, 0);
-  cv::rectangle(image, cv::Point(static_cast<int>(u0), 0), cv::Point(static_cast<int>(u1), 127), kWhite, cv::FILLED);
+  cv::rectangle(image, cv::Point(static_cast<int>(u0), 0), cv::Point(static_cast<int>(u1), 127),
+                kWhite, cv::FILLED);
   ImageLossOptions clipped, unclipped;
   unclipped.clip_occlusion = false;
   const ImageLossResult a = ImageLoss(clipped).evaluate(image, truth);
@@ -151,7 +157,8 @@ TEST(ImageLossTest, CachedTargetsGiveTheSameLossAndGradient) {
   const ImageLoss loss;
   const TwoClusterColorModel model = loss.fitModel(image, truth);
   EXPECT_NEAR(loss.evaluateWithModel(image, truth, model, &cache).loss,
-              loss.evaluateWithModel(image, truth, model).loss, 1e-9 * std::abs(loss.evaluate(image, truth).loss));
+              loss.evaluateWithModel(image, truth, model).loss,
+              1e-9 * std::abs(loss.evaluate(image, truth).loss));
   EXPECT_TRUE(cache.matches(128, 128));
 }
 

@@ -15,7 +15,8 @@ TEST(LossCasesTest, CppAgreesWithTheTorchTwinAndWithFiniteDifferences) {
     const ImageLossResult r = loss.evaluate(c.rgb, c.points);
     EXPECT_NEAR(r.loss, c.torch_loss, 1e-4 * std::abs(c.torch_loss)) << c.image_path;
     const double scale = c.torch_gradient.cwiseAbs().maxCoeff();
-    EXPECT_LE((r.gradient - c.torch_gradient).norm(), 1e-4 * c.torch_gradient.norm()) << c.image_path;
+    EXPECT_LE((r.gradient - c.torch_gradient).norm(), 1e-4 * c.torch_gradient.norm())
+        << c.image_path;
     EXPECT_LE((r.gradient - c.torch_gradient).cwiseAbs().maxCoeff(), 1e-4 * scale) << c.image_path;
     if (c.options.clip_occlusion) continue;  // the clipped gradient is not the loss's gradient
     const double h = 1e-5;
@@ -25,8 +26,10 @@ TEST(LossCasesTest, CppAgreesWithTheTorchTwinAndWithFiniteDifferences) {
         plus(i, a) += h;
         minus(i, a) -= h;
         const double numeric = (loss.evaluateWithModel(c.rgb, plus, r.model).loss -
-                                loss.evaluateWithModel(c.rgb, minus, r.model).loss) / (2 * h);
-        EXPECT_NEAR(r.gradient(i, a), numeric, 1e-4 * std::max(1.0, std::abs(numeric))) << c.image_path;
+                                loss.evaluateWithModel(c.rgb, minus, r.model).loss) /
+                               (2 * h);
+        EXPECT_NEAR(r.gradient(i, a), numeric, 1e-4 * std::max(1.0, std::abs(numeric)))
+            << c.image_path;
       }
     }
   }

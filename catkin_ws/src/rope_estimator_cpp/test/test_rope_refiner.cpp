@@ -12,7 +12,9 @@
 namespace rope_estimator_cpp {
 namespace {
 
-double meanError(const PixelPoints& a, const PixelPoints& b) { return (a - b).rowwise().norm().mean(); }
+double meanError(const PixelPoints& a, const PixelPoints& b) {
+  return (a - b).rowwise().norm().mean();
+}
 
 // Mean distance from each point of `a` to the polyline `b` (how far off the rope, not along it).
 double meanDistanceToPolyline(const PixelPoints& a, const PixelPoints& b) {
@@ -35,7 +37,8 @@ TEST(RopeRefinerTest, PullsAnOffsetEstimateOntoTheRope) {
   PixelPoints initial = truth;
   std::mt19937_64 rng(6);
   std::uniform_real_distribution<double> jitter(-1.0, 1.0);
-  for (int i = 0; i < 65; ++i) initial.row(i) += Eigen::RowVector2d(2.5 + jitter(rng), -2.5 + jitter(rng));
+  for (int i = 0; i < 65; ++i)
+    initial.row(i) += Eigen::RowVector2d(2.5 + jitter(rng), -2.5 + jitter(rng));
   const RopeRefiner refiner;
   const RopeRefinerResult result = refiner.refine(image, initial);
   EXPECT_GT(meanError(initial, truth), 3.0);
@@ -44,11 +47,13 @@ TEST(RopeRefinerTest, PullsAnOffsetEstimateOntoTheRope) {
   std::cerr << "mean error " << meanError(result.points, truth) << " px, off the rope "
             << meanDistanceToPolyline(result.points, truth) << " px, ends "
             << (result.points.row(0) - truth.row(0)).norm() << " "
-            << (result.points.row(64) - truth.row(64)).norm() << ", " << result.iterations << " iterations\n";
+            << (result.points.row(64) - truth.row(64)).norm() << ", " << result.iterations
+            << " iterations\n";
   // Across the rope the image decides (sub-pixel on a 4 px wide rope); along it only the ends and
   // the equal spacing do, so the per-point error falls less.
   EXPECT_LT(meanDistanceToPolyline(result.points, truth), 1.0);
-  EXPECT_LT(meanDistanceToPolyline(result.points, truth), 0.5 * meanDistanceToPolyline(initial, truth));
+  EXPECT_LT(meanDistanceToPolyline(result.points, truth),
+            0.5 * meanDistanceToPolyline(initial, truth));
   EXPECT_LT(meanError(result.points, truth), 0.75 * meanError(initial, truth));
   EXPECT_LT((result.points.row(0) - truth.row(0)).norm(), 2.0);
   EXPECT_LT((result.points.row(64) - truth.row(64)).norm(), 2.0);
@@ -118,8 +123,9 @@ TEST(RopeRefinerTest, RigidStageRemovesAShiftAlongTheRope) {
 TEST(RopeRefinerTest, HoldsAnOccludedStretchWhereItWas) {
   const PixelPoints truth = wavyRope(224);
   cv::Mat image = drawRope(truth, 224, cv::Scalar(220, 30, 30), cv::Scalar(250, 250, 250));
-  cv::rectangle(image, cv::Point(static_cast<int>(truth(28, 0)), 0), cv::Point(static_cast<int>(truth(36, 0)), 223),
-                cv::Scalar(250, 250, 250), cv::FILLED);
+  cv::rectangle(image, cv::Point(static_cast<int>(truth(28, 0)), 0),
+                cv::Point(static_cast<int>(truth(36, 0)), 223), cv::Scalar(250, 250, 250),
+                cv::FILLED);
   const RopeRefinerResult result = RopeRefiner().refine(image, truth);
   // Started on the truth: the hidden points stay (the regulariser holds them), none is pushed off.
   for (int i = 30; i <= 34; ++i) EXPECT_LT((result.points.row(i) - truth.row(i)).norm(), 1.5) << i;
@@ -134,7 +140,8 @@ PixelPoints slidOnRope(const PixelPoints& truth, double shift) {
   const double spacing = (truth.row(1) - truth.row(0)).norm();
   for (Eigen::Index i = 0; i < truth.rows(); ++i) {
     const double u = i + shift / spacing;
-    const Eigen::Index j = std::clamp<Eigen::Index>(static_cast<Eigen::Index>(std::floor(u)), 0, truth.rows() - 2);
+    const Eigen::Index j =
+        std::clamp<Eigen::Index>(static_cast<Eigen::Index>(std::floor(u)), 0, truth.rows() - 2);
     out.row(i) = truth.row(j) + (u - j) * (truth.row(j + 1) - truth.row(j));
   }
   return out;
@@ -151,9 +158,9 @@ TEST(RopeRefinerTest, SlideStageRemovesAShiftAlongACurvedRope) {
     with_slide.slide_px = 15.0;
     const RopeRefinerResult slid = RopeRefiner(with_slide).refine(image, initial);
     const PixelPoints without = RopeRefiner().refine(image, initial).points;
-    std::cerr << "slid " << shift << " px: " << meanError(initial, truth) << " px off; without the slide stage "
-              << meanError(without, truth) << ", with it " << meanError(slid.points, truth) << " (shift "
-              << slid.slide_px << " px)\n";
+    std::cerr << "slid " << shift << " px: " << meanError(initial, truth)
+              << " px off; without the slide stage " << meanError(without, truth) << ", with it "
+              << meanError(slid.points, truth) << " (shift " << slid.slide_px << " px)\n";
     EXPECT_GT(meanError(initial, truth), 6.0);
     EXPECT_GT(meanError(without, truth), 3.0);
     EXPECT_LT(meanError(slid.points, truth), 1.5);
@@ -172,8 +179,8 @@ TEST(RopeRefinerTest, RefineCandidatesKeepsTheStartTheImageExplains) {
   off.rowwise() += Eigen::RowVector2d(0.0, 40.0);  // wholly beside the rope, on the table
   const RopeRefiner refiner;
   for (const bool near_first : {true, false}) {
-    const std::vector<PixelPoints> starts = near_first ? std::vector<PixelPoints>{near, off}
-                                                       : std::vector<PixelPoints>{off, near};
+    const std::vector<PixelPoints> starts =
+        near_first ? std::vector<PixelPoints>{near, off} : std::vector<PixelPoints>{off, near};
     const CandidateRefinement choice = refiner.refineCandidates(image, starts);
     ASSERT_EQ(choice.results.size(), 2U);
     ASSERT_EQ(choice.score.size(), 2U);

@@ -21,11 +21,11 @@ TEST(RopeRendererTest, ValuesAtKnownDistances) {
   PixelPoints line(3, 2);
   line << 10, 20, 30, 20, 30, 40;  // an L: along v = 20, then down u = 30
   const RopeRender r = renderer.render(line, 64, 64);
-  EXPECT_NEAR(pAt(r, 15, 20), 1.0, 1e-12);                 // on the first segment
+  EXPECT_NEAR(pAt(r, 15, 20), 1.0, 1e-12);                   // on the first segment
   EXPECT_NEAR(pAt(r, 15, 22), std::exp(-4.0 / 4.0), 1e-12);  // 2 px = one sigma away
   EXPECT_NEAR(pAt(r, 7, 20), std::exp(-9.0 / 4.0), 1e-12);   // 3 px beyond the end point
   EXPECT_NEAR(pAt(r, 33, 30), std::exp(-9.0 / 4.0), 1e-12);  // beside the second segment
-  EXPECT_EQ(pAt(r, 15, 29), 0.0);                          // 9 px away: outside the 8 px band
+  EXPECT_EQ(pAt(r, 15, 29), 0.0);                            // 9 px away: outside the 8 px band
   for (std::size_t k = 0; k < r.pixel.size(); ++k) {
     const int v = r.pixel[k] / r.width;
     if (r.pixel[k] % r.width < 27 && v == 20) EXPECT_EQ(r.segment[k], 0);
@@ -38,7 +38,8 @@ TEST(RopeRendererTest, BackwardMatchesFiniteDifferences) {
   std::mt19937_64 rng(1);
   std::uniform_real_distribution<double> jitter(-3.0, 3.0), weight(-1.0, 1.0);
   PixelPoints points(9, 2);
-  for (int i = 0; i < 9; ++i) points.row(i) << 20 + 5 * i + jitter(rng), 40 + 6 * std::sin(i) + jitter(rng);
+  for (int i = 0; i < 9; ++i)
+    points.row(i) << 20 + 5 * i + jitter(rng), 40 + 6 * std::sin(i) + jitter(rng);
   const RopeRender base = renderer.render(points, 96, 96);
   // f(points) = sum_k g_k P_k with fixed random g_k (on the pixels of the band).
   std::vector<double> g(base.pixel.size());
@@ -48,7 +49,8 @@ TEST(RopeRendererTest, BackwardMatchesFiniteDifferences) {
   auto f = [&](const PixelPoints& q) {
     const RopeRender r = renderer.render(q, 96, 96);
     double sum = 0.0;
-    for (std::size_t k = 0; k < base.pixel.size(); ++k) sum += g[k] * pAt(r, base.pixel[k] % 96, base.pixel[k] / 96);
+    for (std::size_t k = 0; k < base.pixel.size(); ++k)
+      sum += g[k] * pAt(r, base.pixel[k] % 96, base.pixel[k] / 96);
     return sum;
   };
   const double h = 1e-5;
@@ -58,7 +60,8 @@ TEST(RopeRendererTest, BackwardMatchesFiniteDifferences) {
       plus(i, c) += h;
       minus(i, c) -= h;
       const double numeric = (f(plus) - f(minus)) / (2 * h);
-      EXPECT_NEAR(analytic(i, c), numeric, 1e-4 * std::max(1.0, std::abs(numeric))) << i << "," << c;
+      EXPECT_NEAR(analytic(i, c), numeric, 1e-4 * std::max(1.0, std::abs(numeric)))
+          << i << "," << c;
     }
   }
 }

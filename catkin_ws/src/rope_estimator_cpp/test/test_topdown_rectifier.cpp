@@ -36,18 +36,21 @@ Eigen::Vector2d centroid(const cv::Mat& rgb) {
 void expectDotLandsRight(const CameraModel& camera) {
   const rope_common::TopDownCamera topdown(1.0, 224);
   const TopDownRectifier rectifier(topdown, camera);
-  for (const Eigen::Vector2d point : {Eigen::Vector2d(0.1, -0.2), Eigen::Vector2d(-0.3, 0.25),
-                                      Eigen::Vector2d(0.35, 0.3)}) {
+  for (const Eigen::Vector2d point :
+       {Eigen::Vector2d(0.1, -0.2), Eigen::Vector2d(-0.3, 0.25), Eigen::Vector2d(0.35, 0.3)}) {
     // A disc of 1.5 cm radius on the table, drawn in the camera image through the projection of
     // its outline.
     std::vector<cv::Point> outline;
     for (int k = 0; k < 64; ++k) {
       const double a = 2 * M_PI * k / 64;
-      const Eigen::Vector2d px = rectifier.projectTablePoint(point + 0.015 * Eigen::Vector2d(std::cos(a), std::sin(a)));
-      outline.emplace_back(static_cast<int>(std::lround(px.x() * 16)), static_cast<int>(std::lround(px.y() * 16)));
+      const Eigen::Vector2d px =
+          rectifier.projectTablePoint(point + 0.015 * Eigen::Vector2d(std::cos(a), std::sin(a)));
+      outline.emplace_back(static_cast<int>(std::lround(px.x() * 16)),
+                           static_cast<int>(std::lround(px.y() * 16)));
     }
     cv::Mat image(camera.height, camera.width, CV_8UC3, cv::Scalar::all(0));
-    cv::fillPoly(image, std::vector<std::vector<cv::Point>>{outline}, cv::Scalar::all(255), cv::LINE_AA, 4);
+    cv::fillPoly(image, std::vector<std::vector<cv::Point>>{outline}, cv::Scalar::all(255),
+                 cv::LINE_AA, 4);
     const cv::Mat top = rectifier.rectify(image);
     ASSERT_EQ(top.rows, 224);
     ASSERT_EQ(top.cols, 224);
@@ -56,7 +59,9 @@ void expectDotLandsRight(const CameraModel& camera) {
   }
 }
 
-TEST(TopDownRectifierTest, AKnownTablePointLandsWithinAPixel) { expectDotLandsRight(kinectAbove({})); }
+TEST(TopDownRectifierTest, AKnownTablePointLandsWithinAPixel) {
+  expectDotLandsRight(kinectAbove({}));
+}
 
 TEST(TopDownRectifierTest, LensDistortionIsUndone) {
   expectDotLandsRight(kinectAbove({0.12, -0.25, 0.001, -0.0015, 0.08}));

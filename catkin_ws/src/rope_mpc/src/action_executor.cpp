@@ -38,7 +38,8 @@ double nearestGripperYaw(double yaw, double reference) {
 
 void ExecutorParams::validate() const {
   requireFinitePositive(approach_height_m, "approach_height_m");
-  if (!(std::isfinite(grasp_height_m) && grasp_height_m >= 0.0 && grasp_height_m < approach_height_m)) {
+  if (!(std::isfinite(grasp_height_m) && grasp_height_m >= 0.0 &&
+        grasp_height_m < approach_height_m)) {
     std::ostringstream text;
     text << "executor parameter grasp_height_m is " << grasp_height_m
          << ", expected in [0, approach_height_m = " << approach_height_m << ")";
@@ -61,7 +62,8 @@ void ExecutorParams::validate() const {
   }
 }
 
-ActionExecutor::ActionExecutor(const panda_model::PandaKinematics& kinematics, ExecutorParams params)
+ActionExecutor::ActionExecutor(const panda_model::PandaKinematics& kinematics,
+                               ExecutorParams params)
     : kinematics_(kinematics), params_(std::move(params)) {
   params_.validate();
 }
@@ -77,7 +79,8 @@ bool ActionExecutor::reachable(const Eigen::Vector2d& point_m) const {
   const auto ix = static_cast<std::int64_t>(std::floor(point_m.x() / kCellM));
   const auto iy = static_cast<std::int64_t>(std::floor(point_m.y() / kCellM));
   const std::int64_t key = (ix + (1 << 20)) * (std::int64_t{1} << 21) + (iy + (1 << 20));
-  if (const auto found = reachable_cells_.find(key); found != reachable_cells_.end()) return found->second;
+  if (const auto found = reachable_cells_.find(key); found != reachable_cells_.end())
+    return found->second;
   const Eigen::Vector2d centre((ix + 0.5) * kCellM, (iy + 0.5) * kCellM);
   bool ok = true;
   try {
@@ -113,7 +116,8 @@ ExecutionStep ActionExecutor::move(const std::string& name, const std::vector<Wa
     for (std::size_t s = 1; s < step.cartesian.size(); ++s) {
       const CartesianSample& sample = step.cartesian[s];
       try {
-        qs.push_back(kinematics_.inverseTopDownInTable(sample.position_m, sample.yaw_rad, qs.back()));
+        qs.push_back(
+            kinematics_.inverseTopDownInTable(sample.position_m, sample.yaw_rad, qs.back()));
       } catch (const panda_model::UnreachableError& error) {
         std::ostringstream text;
         text << name << " at t = " << sample.time_s << " s: " << error.what();
@@ -122,12 +126,14 @@ ExecutionStep ActionExecutor::move(const std::string& name, const std::vector<Wa
       const double jump = (qs.back() - qs[qs.size() - 2]).cwiseAbs().maxCoeff();
       if (jump > kMaxJointStepRad) {
         std::ostringstream text;
-        text << name << " at t = " << sample.time_s << " s: the inverse kinematics jumps by " << jump
-             << " rad between two samples (another solution branch), limit " << kMaxJointStepRad;
+        text << name << " at t = " << sample.time_s << " s: the inverse kinematics jumps by "
+             << jump << " rad between two samples (another solution branch), limit "
+             << kMaxJointStepRad;
         throw ExecutionError(text.str(), ExecutionError::Cause::kInverseKinematics);
       }
     }
-    // Velocities: central differences inside, zero at the ends (the motion starts and ends at rest).
+    // Velocities: central differences inside, zero at the ends (the motion starts and ends at
+    // rest).
     std::vector<panda_model::TrajectoryPoint> points(qs.size());
     worst_ratio = 0.0;
     for (std::size_t s = 0; s < qs.size(); ++s) {
@@ -138,7 +144,8 @@ ExecutionStep ActionExecutor::move(const std::string& name, const std::vector<Wa
         v = (qs[s + 1] - qs[s - 1]) / (step.cartesian[s + 1].time_s - step.cartesian[s - 1].time_s);
       }
       if (s > 0) {
-        const JointVector implied = (qs[s] - qs[s - 1]) / (step.cartesian[s].time_s - step.cartesian[s - 1].time_s);
+        const JointVector implied =
+            (qs[s] - qs[s - 1]) / (step.cartesian[s].time_s - step.cartesian[s - 1].time_s);
         worst_ratio = std::max(worst_ratio, implied.cwiseAbs().cwiseQuotient(vmax).maxCoeff());
       }
       worst_ratio = std::max(worst_ratio, v.cwiseAbs().cwiseQuotient(vmax).maxCoeff());
@@ -173,8 +180,8 @@ ExecutionPlan ActionExecutor::plan(const Eigen::Vector2d& grasp_point_m,
                                    const JointVector& q_start) const {
   if (!grasp_point_m.allFinite() || !displacement_m.allFinite() || !std::isfinite(yaw_rad)) {
     std::ostringstream text;
-    text << "action is not finite: grasp point (" << grasp_point_m.transpose() << ") m, displacement ("
-         << displacement_m.transpose() << ") m, yaw " << yaw_rad << " rad";
+    text << "action is not finite: grasp point (" << grasp_point_m.transpose()
+         << ") m, displacement (" << displacement_m.transpose() << ") m, yaw " << yaw_rad << " rad";
     throw ExecutionError(text.str(), ExecutionError::Cause::kInput);
   }
   if (!q_start.allFinite()) {
@@ -186,7 +193,8 @@ ExecutionPlan ActionExecutor::plan(const Eigen::Vector2d& grasp_point_m,
     const bool turn_problem = error.cause == ExecutionError::Cause::kInverseKinematics ||
                               error.cause == ExecutionError::Cause::kTrajectoryCheck;
     const panda_model::JointVector ready = panda_model::PandaLimits::ready();
-    const bool high = kinematics_.tcpPoseInTable(q_start).translation().z() >= params_.approach_height_m - 1e-3;
+    const bool high =
+        kinematics_.tcpPoseInTable(q_start).translation().z() >= params_.approach_height_m - 1e-3;
     if (!turn_problem || !high || (q_start - ready).cwiseAbs().maxCoeff() < 1e-3) throw;
     ExecutionStep first;
     ExecutionPlan plan;
@@ -194,8 +202,9 @@ ExecutionPlan ActionExecutor::plan(const Eigen::Vector2d& grasp_point_m,
       first = unwind(q_start);
       plan = planWithYaws(grasp_point_m, displacement_m, yaw_rad, ready);
     } catch (const ExecutionError& after) {
-      throw ExecutionError(std::string(error.what()) + "; after unwinding to the ready pose: " + after.what(),
-                           after.cause, after.code);
+      throw ExecutionError(
+          std::string(error.what()) + "; after unwinding to the ready pose: " + after.what(),
+          after.cause, after.code);
     }
     plan.duration_s += first.trajectory.duration();
     plan.steps.insert(plan.steps.begin(), std::move(first));
@@ -213,7 +222,8 @@ Waypoint ActionExecutor::restFrom(double yaw) const {
 }
 
 ExecutionPlan ActionExecutor::clearOut(const JointVector& q) const {
-  if (!q.allFinite()) throw ExecutionError("joint state is not finite", ExecutionError::Cause::kInput);
+  if (!q.allFinite())
+    throw ExecutionError("joint state is not finite", ExecutionError::Cause::kInput);
   const Eigen::Vector3d tcp = kinematics_.tcpPoseInTable(q).translation();
   const double yaw = tcpYaw(q);
   const double up_z = params_.approach_height_m;
@@ -266,7 +276,8 @@ ExecutionStep ActionExecutor::unwind(const JointVector& q) const {
     const Eigen::Isometry3d tcp = kinematics_.tcpPoseInTable(points[i].positions);
     if (tcp.translation().z() < params_.approach_height_m - 1e-3) {
       std::ostringstream text;
-      text << "unwind: the TCP would come down to " << tcp.translation().z() << " m on the way to the ready pose";
+      text << "unwind: the TCP would come down to " << tcp.translation().z()
+           << " m on the way to the ready pose";
       throw ExecutionError(text.str(), ExecutionError::Cause::kInverseKinematics);
     }
     CartesianSample sample;
@@ -280,7 +291,8 @@ ExecutionStep ActionExecutor::unwind(const JointVector& q) const {
     const CartesianSample &before = step.cartesian[i - 1], &after = step.cartesian[i + 1];
     const double dt = after.time_s - before.time_s;
     step.cartesian[i].velocity_mps = (after.position_m - before.position_m) / dt;
-    step.cartesian[i].yaw_rate_radps = std::remainder(after.yaw_rad - before.yaw_rad, 2.0 * M_PI) / dt;
+    step.cartesian[i].yaw_rate_radps =
+        std::remainder(after.yaw_rad - before.yaw_rad, 2.0 * M_PI) / dt;
   }
   step.trajectory = panda_model::JointTrajectory(std::move(points));
   const panda_model::TrajectoryCheck check = step.trajectory.check(q);
@@ -314,7 +326,8 @@ ExecutionPlan ActionExecutor::planWithYaws(const Eigen::Vector2d& grasp_point_m,
       reasons += text.str();
     }
   }
-  if (last_code != 0) throw ExecutionError(reasons, ExecutionError::Cause::kTrajectoryCheck, last_code);
+  if (last_code != 0)
+    throw ExecutionError(reasons, ExecutionError::Cause::kTrajectoryCheck, last_code);
   throw ExecutionError(reasons, ExecutionError::Cause::kInverseKinematics);
 }
 
@@ -351,14 +364,17 @@ ExecutionPlan ActionExecutor::planWithYaw(const Eigen::Vector2d& grasp_point_m,
   // across the table at rope height.
   std::vector<Waypoint> approach{start};
   if (start.position_m.z() < up_z - 1e-3) {
-    approach.push_back({Eigen::Vector3d(start.position_m.x(), start.position_m.y(), up_z), start.yaw_rad});
+    approach.push_back(
+        {Eigen::Vector3d(start.position_m.x(), start.position_m.y(), up_z), start.yaw_rad});
   }
   approach.push_back(at(grasp_point_m, up_z));
   add_move("approach", approach, params_.limits);
   add_move("descend", {at(grasp_point_m, up_z), at(grasp_point_m, grasp_z)}, slow);
   add_gripper(ExecutionStep::Kind::kGrasp, "grasp");
-  add_move("carry", {at(grasp_point_m, grasp_z), at(grasp_point_m, carry_z), at(target, carry_z),
-                     at(target, grasp_z)}, carry);
+  add_move("carry",
+           {at(grasp_point_m, grasp_z), at(grasp_point_m, carry_z), at(target, carry_z),
+            at(target, grasp_z)},
+           carry);
   add_gripper(ExecutionStep::Kind::kRelease, "release");
   add_move("retreat", {at(target, grasp_z), at(target, up_z)}, slow);
   if (params_.return_to_rest) {

@@ -29,7 +29,8 @@ Plan RandomShootingPlanner::plan(const RopePoints& state, const RopePoints& goal
     if (!reachable_ || reachable_(state.row(i).transpose())) reachable_nodes.push_back(i);
   }
   if (reachable_nodes.empty()) {
-    throw PlanningError("no grasp candidate is reachable: the arm reaches none of the rope's nodes");
+    throw PlanningError(
+        "no grasp candidate is reachable: the arm reaches none of the rope's nodes");
   }
   std::uniform_int_distribution<std::size_t> pick(0, reachable_nodes.size() - 1);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
@@ -46,7 +47,8 @@ Plan RandomShootingPlanner::plan(const RopePoints& state, const RopePoints& goal
     }
     sequences.push_back(std::move(actions));
   }
-  const std::vector<double> costs = checkedCosts(model, state, nodes, sequences, goal, "the samples");
+  const std::vector<double> costs =
+      checkedCosts(model, state, nodes, sequences, goal, "the samples");
   std::size_t best = 0;
   for (std::size_t k = 1; k < costs.size(); ++k)
     if (costs[k] < costs[best]) best = k;
@@ -74,7 +76,8 @@ Plan greedyPlan(const RopePoints& state, const RopePoints& goal, double max_acti
     if (best < 0 || d > farthest) best = i, farthest = d;
   }
   if (best < 0) {
-    throw PlanningError("no grasp candidate is reachable: the arm reaches none of the rope's nodes");
+    throw PlanningError(
+        "no grasp candidate is reachable: the arm reaches none of the rope's nodes");
   }
   if (farthest <= 0.0) throw PlanningError("every reachable node is on its goal already");
   Plan plan;

@@ -65,7 +65,8 @@ std::vector<Displacements> candidateSequences(const Eigen::Vector2d& from_m,
                                               const Eigen::Vector2d& to_m, int count,
                                               const CandidateParams& params, std::mt19937& rng) {
   params.validate();
-  if (count < 1) throw std::invalid_argument("count is " + std::to_string(count) + ", expected >= 1");
+  if (count < 1)
+    throw std::invalid_argument("count is " + std::to_string(count) + ", expected >= 1");
   const Eigen::Vector2d e1 = goalDirection(from_m, to_m);
   const Displacements initial = initialSequence(from_m, to_m, params);
   std::normal_distribution<double> end(0.0, params.sigma_end_fraction * params.max_action_m);

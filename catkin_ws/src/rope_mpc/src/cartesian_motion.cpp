@@ -22,11 +22,10 @@ void requirePositive(double value, const std::string& field) {
 
 void requireFinite(const Waypoint& w, const std::string& name) {
   if (!w.position_m.allFinite() || !std::isfinite(w.yaw_rad)) {
-    throw std::invalid_argument(name + " is not finite (position " +
-                                std::to_string(w.position_m.x()) + ", " +
-                                std::to_string(w.position_m.y()) + ", " +
-                                std::to_string(w.position_m.z()) + ", yaw " +
-                                std::to_string(w.yaw_rad) + ")");
+    throw std::invalid_argument(
+        name + " is not finite (position " + std::to_string(w.position_m.x()) + ", " +
+        std::to_string(w.position_m.y()) + ", " + std::to_string(w.position_m.z()) + ", yaw " +
+        std::to_string(w.yaw_rad) + ")");
   }
 }
 

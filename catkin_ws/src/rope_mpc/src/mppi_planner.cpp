@@ -24,8 +24,7 @@ void requireFinite(const RopePoints& points, const std::string& name) {
     for (int c = 0; c < 2; ++c) {
       if (!std::isfinite(points(i, c))) {
         throw std::invalid_argument(name + ".points[" + std::to_string(i) + "]." +
-                                    (c == 0 ? "x" : "y") + " is " +
-                                    std::to_string(points(i, c)));
+                                    (c == 0 ? "x" : "y") + " is " + std::to_string(points(i, c)));
       }
     }
   }
@@ -42,8 +41,8 @@ std::vector<double> checkedCosts(RolloutModel& model, const RopePoints& state,
     throw PlanningError("rollout of " + what + " failed: " + error.what());
   }
   if (costs.size() != sequences.size()) {
-    throw PlanningError("the dynamics answered " + std::to_string(costs.size()) +
-                        " costs for " + std::to_string(sequences.size()) + " sequences");
+    throw PlanningError("the dynamics answered " + std::to_string(costs.size()) + " costs for " +
+                        std::to_string(sequences.size()) + " sequences");
   }
   return costs;
 }
@@ -52,11 +51,9 @@ double meanDistance(const RopePoints& a, const RopePoints& b) {
   return (a - b).rowwise().norm().mean();
 }
 
-
 void MppiParams::validate() const {
   candidates.validate();
-  require(node_stride >= 1 && node_stride < kNumRopePoints, "node_stride", node_stride,
-          "in 1..64");
+  require(node_stride >= 1 && node_stride < kNumRopePoints, "node_stride", node_stride, "in 1..64");
   require(samples_per_node >= 1, "samples_per_node", samples_per_node, ">= 1");
   require(std::isfinite(lambda_m) && lambda_m > 0.0, "lambda_m", lambda_m, "> 0");
 }
@@ -65,8 +62,7 @@ std::vector<double> mppiWeights(const std::vector<double>& costs, double lambda)
   if (costs.empty()) throw std::invalid_argument("costs is empty");
   require(std::isfinite(lambda) && lambda > 0.0, "lambda", lambda, "> 0");
   for (size_t k = 0; k < costs.size(); ++k) {
-    require(std::isfinite(costs[k]), "costs[" + std::to_string(k) + "]", costs[k],
-            "a finite cost");
+    require(std::isfinite(costs[k]), "costs[" + std::to_string(k) + "]", costs[k], "a finite cost");
   }
   const double best = *std::min_element(costs.begin(), costs.end());
   std::vector<double> weights(costs.size());
@@ -124,7 +120,8 @@ Plan MppiPlanner::plan(const RopePoints& state, const RopePoints& goal, RolloutM
   for (int i = 0; i < kNumRopePoints; i += params_.node_stride) add(i);
   if ((kNumRopePoints - 1) % params_.node_stride != 0) add(kNumRopePoints - 1);  // both ends
   if (nodes.empty()) {
-    throw PlanningError("no grasp candidate is reachable: the arm reaches none of the rope's nodes");
+    throw PlanningError(
+        "no grasp candidate is reachable: the arm reaches none of the rope's nodes");
   }
 
   // Stage 1: samples_per_node sequences per node, all in one batch.

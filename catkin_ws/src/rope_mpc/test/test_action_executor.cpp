@@ -59,23 +59,28 @@ TEST(ActionExecutor, StepsReachTheActionsWaypoints) {
   // for the carry, and back to the ready pose's yaw at the end.
   for (const auto& step : plan.steps)
     if (step.name == "carry")
-      EXPECT_NEAR(std::remainder(executor.tcpYaw(step.trajectory.points().back().positions) - 0.3, M_PI), 0.0, 1e-3);
-  EXPECT_NEAR(std::remainder(executor.tcpYaw(plan.final_q) - executor.tcpYaw(PandaLimits::ready()), 2 * M_PI), 0.0, 1e-3);
+      EXPECT_NEAR(
+          std::remainder(executor.tcpYaw(step.trajectory.points().back().positions) - 0.3, M_PI),
+          0.0, 1e-3);
+  EXPECT_NEAR(std::remainder(executor.tcpYaw(plan.final_q) - executor.tcpYaw(PandaLimits::ready()),
+                             2 * M_PI),
+              0.0, 1e-3);
 }
 
 TEST(ActionExecutor, AnApproachFromRopeHeightGoesStraightUpFirst) {
   const ActionExecutor executor(cellKinematics(), ExecutorParams{});
   const ExecutorParams& p = executor.params();
   // Joint angles with the TCP down at the rope, as after a grasp that found nothing.
-  const JointVector low = executor.kinematics().inverseTopDownInTable(
-      Eigen::Vector3d(0.0, 0.0, p.grasp_height_m), 0.0);
+  const JointVector low =
+      executor.kinematics().inverseTopDownInTable(Eigen::Vector3d(0.0, 0.0, p.grasp_height_m), 0.0);
   const ExecutionPlan plan = executor.plan({0.1, 0.2}, {0.01, 0.0}, 0.0, low);
   const auto& approach = plan.steps.front().cartesian;
   const Eigen::Vector2d below = approach.front().position_m.head<2>();
   EXPECT_LT(below.norm(), 1e-5);
   for (const auto& s : approach) {
     if (s.position_m.z() < p.approach_height_m - 1e-6) {
-      EXPECT_LT((s.position_m.head<2>() - below).norm(), 1e-9) << "moved sideways below approach height";
+      EXPECT_LT((s.position_m.head<2>() - below).norm(), 1e-9)
+          << "moved sideways below approach height";
     }
   }
 }
@@ -104,7 +109,8 @@ TEST(ActionExecutor, RandomActionsGiveCheckedTrajectoriesWithinTheLimits) {
     for (const auto& step : plan.steps) {
       if (step.kind != ExecutionStep::Kind::kMove) continue;
       const auto& points = step.trajectory.points();
-      ASSERT_TRUE(step.trajectory.check(from).ok()) << step.name << ": " << step.trajectory.check(from).message;
+      ASSERT_TRUE(step.trajectory.check(from).ok())
+          << step.name << ": " << step.trajectory.check(from).message;
       for (std::size_t i = 1; i < points.size(); ++i) {
         const double dt = points[i].time_from_start_s - points[i - 1].time_from_start_s;
         const JointVector implied = (points[i].positions - points[i - 1].positions) / dt;
@@ -147,7 +153,8 @@ TEST(ActionExecutor, AHandTurnedToJointSevensLimitStillPlansAndTurnsBack) {
         JointVector from = stuck;
         for (const auto& step : plan.steps) {
           if (step.kind != ExecutionStep::Kind::kMove) continue;
-          ASSERT_TRUE(step.trajectory.check(from).ok()) << step.name << ": " << step.trajectory.check(from).message;
+          ASSERT_TRUE(step.trajectory.check(from).ok())
+              << step.name << ": " << step.trajectory.check(from).message;
           from = step.trajectory.points().back().positions;
         }
         if (plan.steps.front().name == "unwind") ++unwound;
@@ -177,14 +184,18 @@ TEST(ActionExecutor, ClearOutTakesTheArmUpAndBackToTheReadyPose) {
   EXPECT_EQ(plan.steps[0].name, "retreat");
   EXPECT_EQ(plan.steps[1].name, "clear");
   for (const auto& s : plan.steps[0].cartesian)
-    EXPECT_LT((s.position_m.head<2>() - Eigen::Vector2d(0.1, -0.1)).norm(), 1e-6) << "sideways at rope height";
+    EXPECT_LT((s.position_m.head<2>() - Eigen::Vector2d(0.1, -0.1)).norm(), 1e-6)
+        << "sideways at rope height";
   JointVector from = low;
   for (const auto& step : plan.steps) {
-    ASSERT_TRUE(step.trajectory.check(from).ok()) << step.name << ": " << step.trajectory.check(from).message;
+    ASSERT_TRUE(step.trajectory.check(from).ok())
+        << step.name << ": " << step.trajectory.check(from).message;
     from = step.trajectory.points().back().positions;
   }
   EXPECT_LT((tcpAt(executor, plan.final_q) - rest).norm(), 1e-3);
-  EXPECT_NEAR(std::remainder(executor.tcpYaw(plan.final_q) - executor.tcpYaw(PandaLimits::ready()), 2 * M_PI), 0.0, 1e-3);
+  EXPECT_NEAR(std::remainder(executor.tcpYaw(plan.final_q) - executor.tcpYaw(PandaLimits::ready()),
+                             2 * M_PI),
+              0.0, 1e-3);
   // Wound to joint 7's limit up high: unwound in joint space instead.
   JointVector stuck;
   stuck << -0.29739, -0.80517, 0.19031, -2.35326, 0.13681, 1.55733, -2.81934;
@@ -208,7 +219,9 @@ TEST(ActionExecutor, TooFastLimitsAreSlowedToTheJointVelocityLimits) {
   double peak_ratio = 0.0;
   for (const auto& point : approach.trajectory.points())
     peak_ratio = std::max(peak_ratio, Eigen::Map<const JointVector>(point.velocities.data())
-                                          .cwiseAbs().cwiseQuotient(vmax).maxCoeff());
+                                          .cwiseAbs()
+                                          .cwiseQuotient(vmax)
+                                          .maxCoeff());
   EXPECT_LE(peak_ratio, 1.0);
   EXPECT_GT(peak_ratio, 0.3) << "slowed by about the overshoot, not to a crawl";
 

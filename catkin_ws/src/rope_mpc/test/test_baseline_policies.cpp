@@ -16,7 +16,8 @@ using rope_common::RopePoints;
 class SumModel : public RolloutModel {
  public:
   std::vector<double> costs(const RopePoints&, const std::vector<int>& nodes,
-                            const std::vector<Displacements>& sequences, const RopePoints&) override {
+                            const std::vector<Displacements>& sequences,
+                            const RopePoints&) override {
     std::vector<double> out;
     for (std::size_t k = 0; k < sequences.size(); ++k) {
       const Eigen::Vector2d sum = sequences[k].colwise().sum().transpose();
@@ -41,7 +42,8 @@ RopePoints straightRope(double y) {
 TEST(RandomShooting, SamplesWithinTheDiscAndTakesTheCheapest) {
   SumModel model;
   CandidateParams params;
-  RandomShootingPlanner planner(990, params, 3, [](const Eigen::Vector2d& p) { return p.x() < 0.0; });
+  RandomShootingPlanner planner(990, params, 3,
+                                [](const Eigen::Vector2d& p) { return p.x() < 0.0; });
   const Plan plan = planner.plan(straightRope(0.0), straightRope(0.05), model);
   ASSERT_EQ(model.last_sequences.size(), 990u);
   std::size_t best = 0;

@@ -17,7 +17,7 @@ Eigen::Vector2d endPoint(const Displacements& actions) {
 }  // namespace
 
 TEST(CandidateActions, InitialActionsPointAtTheGoalAtEightTenthsOfTheMaximum) {
-  CandidateParams params;  // a_max 3 cm, horizon 10
+  CandidateParams params;                               // a_max 3 cm, horizon 10
   const Eigen::Vector2d from(0.1, -0.2), to(0.5, 0.1);  // 0.5 m away: beyond 10 x 2.4 cm
   const Displacements a = rope_mpc::initialSequence(from, to, params);
   ASSERT_EQ(a.rows(), 10);

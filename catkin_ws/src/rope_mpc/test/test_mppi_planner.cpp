@@ -87,8 +87,8 @@ TEST(MppiWeights, SumToOneAndGoToTheCheapestSampleAsLambdaShrinks) {
 
 TEST(MppiWeights, TheWeightedAverageOfSequences) {
   Displacements a = Displacements::Constant(3, 2, 1.0), b = Displacements::Constant(3, 2, 3.0);
-  EXPECT_TRUE(rope_mpc::weightedAverage({a, b}, {0.25, 0.75}).isApprox(
-      Displacements::Constant(3, 2, 2.5)));
+  EXPECT_TRUE(
+      rope_mpc::weightedAverage({a, b}, {0.25, 0.75}).isApprox(Displacements::Constant(3, 2, 2.5)));
 }
 
 TEST(MppiPlanner, PlansOneBatchOf990AndMovesTheRopeTowardTheGoal) {

@@ -22,7 +22,7 @@ std::string datasetKindName(DatasetKind kind);
 struct DatasetConfig {
   DatasetKind kind = DatasetKind::kPerception;
   Domain domain = Domain::kPlain;
-  long count = 100;            ///< images (perception) or sequences (dynamics)
+  long count = 100;  ///< images (perception) or sequences (dynamics)
   std::uint64_t seed = 0;
   int steps = 100;             ///< actions per sequence (dynamics)
   bool images = true;          ///< dynamics: also render an image per state
@@ -34,8 +34,8 @@ struct DatasetConfig {
   /// Real domain: appearance factors drawn as usual but not shown (Appearance::without); the
   /// states, the actions and every other factor stay those of the same seed without it.
   std::string real_without;
-  RopeParams rope;             ///< everything but the length
-  std::string out;             ///< FILE.h5 (shards: FILE_00000.h5, ...)
+  RopeParams rope;  ///< everything but the length
+  std::string out;  ///< FILE.h5 (shards: FILE_00000.h5, ...)
 
   /// Throws std::invalid_argument naming the field and the value.
   void validate() const;

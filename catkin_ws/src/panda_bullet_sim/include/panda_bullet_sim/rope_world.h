@@ -41,10 +41,10 @@ class RopeStretchError : public RopeInstabilityError {
 
 /// What one scripted action did.
 struct ActionReport {
-  int sim_node = -1;            ///< simulation node that was grasped
-  double simulated_s = 0.0;     ///< simulated time of the whole action, seconds
-  int steps = 0;                ///< physics steps
-  bool settled = false;         ///< every node slower than settle_speed_mps at the end
+  int sim_node = -1;         ///< simulation node that was grasped
+  double simulated_s = 0.0;  ///< simulated time of the whole action, seconds
+  int steps = 0;             ///< physics steps
+  bool settled = false;      ///< every node slower than settle_speed_mps at the end
 };
 
 class RopeWorld {

@@ -35,13 +35,20 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     auto value = [&]() -> std::string { return i + 1 < argc ? argv[++i] : ""; };
-    if (arg == "--actions") actions = std::atoi(value().c_str());
-    else if (arg == "--frames") frames = std::atoi(value().c_str());
-    else if (arg == "--seed") seed = std::stoul(value());
-    else if (arg == "--params") params_file = value();
-    else if (arg == "--set") overrides.push_back(value());
-    else if (arg == "--json") json = true;
-    else return usage(("unknown argument " + arg).c_str());
+    if (arg == "--actions")
+      actions = std::atoi(value().c_str());
+    else if (arg == "--frames")
+      frames = std::atoi(value().c_str());
+    else if (arg == "--seed")
+      seed = std::stoul(value());
+    else if (arg == "--params")
+      params_file = value();
+    else if (arg == "--set")
+      overrides.push_back(value());
+    else if (arg == "--json")
+      json = true;
+    else
+      return usage(("unknown argument " + arg).c_str());
   }
   if (actions < 1) return usage("--actions must be at least 1");
   if (frames < 1) return usage("--frames must be at least 1");
@@ -80,16 +87,21 @@ int main(int argc, char** argv) {
     const auto q = panda_bullet_sim::PandaLimits::ready();
     double ms[2][2];  // [topdown, perspective][plain, real]
     for (int domain = 0; domain < 2; ++domain) {
-      panda_bullet_sim::Appearance look = domain == 0 ? panda_bullet_sim::Appearance::plain()
-                                                      : panda_bullet_sim::Appearance::randomReal(rng, params.workspace_m);
+      panda_bullet_sim::Appearance look =
+          domain == 0 ? panda_bullet_sim::Appearance::plain()
+                      : panda_bullet_sim::Appearance::randomReal(rng, params.workspace_m);
       look.draw_arm = true;
       for (int view = 0; view < 2; ++view) {
         const auto t0 = std::chrono::steady_clock::now();
         for (int f = 0; f < frames; ++f) {
-          if (view == 0) renderer.renderTopDown(nodes, look, q, rng);
-          else renderer.renderPerspective(nodes, look, q, camera, rng);
+          if (view == 0)
+            renderer.renderTopDown(nodes, look, q, rng);
+          else
+            renderer.renderPerspective(nodes, look, q, camera, rng);
         }
-        ms[view][domain] = 1000.0 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / frames;
+        ms[view][domain] =
+            1000.0 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
+            frames;
       }
     }
     if (json) {
@@ -105,11 +117,14 @@ int main(int argc, char** argv) {
     } else {
       std::printf("%d actions in %.2f s: %.1f actions/s, %.2f ms per action\n", actions, wall_s,
                   per_s, 1000.0 * wall_s / actions);
-      std::printf("%.3f simulated s and %.0f steps per action (%.1f us per step), %.0f %% settled\n",
-                  sim_s / actions, static_cast<double>(steps) / actions, 1e6 * wall_s / steps,
-                  100.0 * settled / actions);
-      std::printf("ms per frame: top-down 224 x 224 %.2f (plain) %.2f (real); perspective 640 x 480 "
-                  "%.2f (plain) %.2f (real)\n", ms[0][0], ms[0][1], ms[1][0], ms[1][1]);
+      std::printf(
+          "%.3f simulated s and %.0f steps per action (%.1f us per step), %.0f %% settled\n",
+          sim_s / actions, static_cast<double>(steps) / actions, 1e6 * wall_s / steps,
+          100.0 * settled / actions);
+      std::printf(
+          "ms per frame: top-down 224 x 224 %.2f (plain) %.2f (real); perspective 640 x 480 "
+          "%.2f (plain) %.2f (real)\n",
+          ms[0][0], ms[0][1], ms[1][0], ms[1][1]);
     }
   } catch (const std::exception& error) {
     std::cerr << "bench_sim: " << error.what() << "\n";

@@ -22,9 +22,12 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     const std::string value = i + 1 < argc ? argv[i + 1] : "";
-    if (arg == "--out") out = value, ++i;
-    else if (arg == "--seed") seed = std::stoul(value), ++i;
-    else if (arg == "--params") params_file = value, ++i;
+    if (arg == "--out")
+      out = value, ++i;
+    else if (arg == "--seed")
+      seed = std::stoul(value), ++i;
+    else if (arg == "--params")
+      params_file = value, ++i;
     else {
       std::cerr << "contact_sheet: unknown argument " << arg
                 << "\nusage: contact_sheet --out FILE.png [--seed S] [--params FILE]\n";
@@ -47,14 +50,17 @@ int main(int argc, char** argv) {
     auto label = [](cv::Mat image, const std::string& text) {
       cv::Mat bgr;
       cv::cvtColor(image, bgr, cv::COLOR_RGB2BGR);
-      cv::putText(bgr, text, cv::Point(6, 16), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 3);
-      cv::putText(bgr, text, cv::Point(6, 16), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(255, 255, 255), 1);
+      cv::putText(bgr, text, cv::Point(6, 16), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0),
+                  3);
+      cv::putText(bgr, text, cv::Point(6, 16), cv::FONT_HERSHEY_SIMPLEX, 0.45,
+                  cv::Scalar(255, 255, 255), 1);
       return bgr;
     };
     const JointVector ready = PandaLimits::ready();
     for (int k = 0; k < 4; ++k) {
       world.resetRandom(rng);
-      tiles.push_back(label(renderer.renderTopDown(world.nodePositions(), Appearance::plain(), ready, rng), "plain"));
+      tiles.push_back(label(
+          renderer.renderTopDown(world.nodePositions(), Appearance::plain(), ready, rng), "plain"));
     }
     for (int k = 0; k < 7; ++k) {
       world.resetRandom(rng);
@@ -77,12 +83,14 @@ int main(int argc, char** argv) {
     Appearance look = Appearance::randomReal(rng, params.workspace_m);
     look.draw_arm = true;
     cv::Mat wide = renderer.renderPerspective(world.nodePositions(), look, ready, perspective, rng);
-    cv::Mat plain_wide = renderer.renderPerspective(world.nodePositions(), Appearance::plain(), ready, perspective, rng);
+    cv::Mat plain_wide = renderer.renderPerspective(world.nodePositions(), Appearance::plain(),
+                                                    ready, perspective, rng);
     // Grid: 4 columns of 224 x 224, then the two perspective views side by side (scaled).
     const int tile = topdown.sizePx();
     cv::Mat sheet(3 * tile + tile * 3 / 2 + 4, 4 * tile, CV_8UC3, cv::Scalar(40, 40, 40));
     for (std::size_t i = 0; i < tiles.size(); ++i)
-      tiles[i].copyTo(sheet(cv::Rect(static_cast<int>(i % 4) * tile, static_cast<int>(i / 4) * tile, tile, tile)));
+      tiles[i].copyTo(sheet(
+          cv::Rect(static_cast<int>(i % 4) * tile, static_cast<int>(i / 4) * tile, tile, tile)));
     cv::Mat a, b;
     cv::resize(label(plain_wide, "perspective, plain"), a, cv::Size(2 * tile, tile * 3 / 2));
     cv::resize(label(wide, "perspective, real + arm"), b, cv::Size(2 * tile, tile * 3 / 2));

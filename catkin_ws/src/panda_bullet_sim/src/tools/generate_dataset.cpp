@@ -26,11 +26,13 @@ using namespace panda_bullet_sim;
 namespace {
 
 int usage(const std::string& error) {
-  std::cerr << "generate_dataset: " << error << "\n"
-            << "usage: generate_dataset --kind perception|dynamics --out FILE.h5 [--domain plain|real]\n"
-               "         [--count N] [--seed S] [--jobs J] [--steps T] [--no-images] [--shard-size K]\n"
-               "         [--length-min M] [--length-max M] [--params FILE] [--set key=value]...\n"
-               "         [--real-without FACTOR,...]   (arm distractors texture colours light shadow noise)\n";
+  std::cerr
+      << "generate_dataset: " << error << "\n"
+      << "usage: generate_dataset --kind perception|dynamics --out FILE.h5 [--domain plain|real]\n"
+         "         [--count N] [--seed S] [--jobs J] [--steps T] [--no-images] [--shard-size K]\n"
+         "         [--length-min M] [--length-max M] [--params FILE] [--set key=value]...\n"
+         "         [--real-without FACTOR,...]   (arm distractors texture colours light shadow "
+         "noise)\n";
   return 2;
 }
 
@@ -60,21 +62,36 @@ int main(int argc, char** argv) {
         if (i + 1 >= argc) throw std::invalid_argument(arg + " needs a value");
         return argv[++i];
       };
-      if (arg == "--kind") config.kind = parseDatasetKind(value()), kind_given = true;
-      else if (arg == "--domain") config.domain = parseDomain(value());
-      else if (arg == "--real-without") config.real_without = value();
-      else if (arg == "--count") config.count = std::stol(value());
-      else if (arg == "--seed") config.seed = std::stoull(value());
-      else if (arg == "--jobs") jobs = std::stoi(value());
-      else if (arg == "--steps") config.steps = std::stoi(value());
-      else if (arg == "--no-images") config.images = false;
-      else if (arg == "--shard-size") config.shard_size = std::stol(value());
-      else if (arg == "--length-min") config.length_min_m = std::stod(value());
-      else if (arg == "--length-max") config.length_max_m = std::stod(value());
-      else if (arg == "--out") config.out = value();
-      else if (arg == "--params") params_file = value();
-      else if (arg == "--set") overrides.push_back(value());
-      else return usage("unknown argument " + arg);
+      if (arg == "--kind")
+        config.kind = parseDatasetKind(value()), kind_given = true;
+      else if (arg == "--domain")
+        config.domain = parseDomain(value());
+      else if (arg == "--real-without")
+        config.real_without = value();
+      else if (arg == "--count")
+        config.count = std::stol(value());
+      else if (arg == "--seed")
+        config.seed = std::stoull(value());
+      else if (arg == "--jobs")
+        jobs = std::stoi(value());
+      else if (arg == "--steps")
+        config.steps = std::stoi(value());
+      else if (arg == "--no-images")
+        config.images = false;
+      else if (arg == "--shard-size")
+        config.shard_size = std::stol(value());
+      else if (arg == "--length-min")
+        config.length_min_m = std::stod(value());
+      else if (arg == "--length-max")
+        config.length_max_m = std::stod(value());
+      else if (arg == "--out")
+        config.out = value();
+      else if (arg == "--params")
+        params_file = value();
+      else if (arg == "--set")
+        overrides.push_back(value());
+      else
+        return usage("unknown argument " + arg);
     }
     if (!kind_given) return usage("--kind is required");
     if (jobs < 1) return usage("--jobs is " + std::to_string(jobs) + ", expected at least 1");
@@ -86,12 +103,13 @@ int main(int argc, char** argv) {
   }
 
   const long shards = config.numShards();
-  std::cerr << "generate_dataset: " << config.count << " " << datasetKindName(config.kind) << " items ("
-            << domainName(config.domain) << "), " << shards << " shard(s), " << jobs
+  std::cerr << "generate_dataset: " << config.count << " " << datasetKindName(config.kind)
+            << " items (" << domainName(config.domain) << "), " << shards << " shard(s), " << jobs
             << " process(es) -> " << config.out << "\n";
   // A counter every process adds to, for one progress bar.
   auto* progress = static_cast<std::atomic<long>*>(mmap(nullptr, sizeof(std::atomic<long>),
-      PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0));
+                                                        PROT_READ | PROT_WRITE,
+                                                        MAP_SHARED | MAP_ANONYMOUS, -1, 0));
   new (progress) std::atomic<long>(0);
   const auto start = std::chrono::steady_clock::now();
   std::vector<pid_t> children;
@@ -122,11 +140,13 @@ int main(int argc, char** argv) {
       if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) ++failed;
       continue;
     }
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     printProgress(progress->load(), config.count, seconds, false);
     std::this_thread::sleep_for(std::chrono::milliseconds(500));
   }
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   printProgress(progress->load(), config.count, seconds, true);
   if (failed) {
     std::cerr << "generate_dataset: " << failed << " process(es) failed; finished shards are kept "

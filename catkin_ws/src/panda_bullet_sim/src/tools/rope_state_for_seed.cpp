@@ -43,7 +43,8 @@ int main(int argc, char** argv) {
         near_seed = std::stoll(argv[++i]);
         near_given = true;
       } catch (const std::exception&) {
-        std::cerr << "rope_state_for_seed: --near-seed is '" << argv[i] << "', expected an integer\n";
+        std::cerr << "rope_state_for_seed: --near-seed is '" << argv[i]
+                  << "', expected an integer\n";
         return 2;
       }
     } else if (arg == "--radius-m" && has_value) {
@@ -59,9 +60,10 @@ int main(int argc, char** argv) {
     } else if (arg == "--set" && has_value) {
       overrides.push_back(argv[++i]);
     } else {
-      std::cerr << "usage: rope_state_for_seed --seed S [--near-seed N --radius-m R] [--params FILE] "
-                   "[--set key=value ...]\n"
-                << "unknown or incomplete argument '" << arg << "'\n";
+      std::cerr
+          << "usage: rope_state_for_seed --seed S [--near-seed N --radius-m R] [--params FILE] "
+             "[--set key=value ...]\n"
+          << "unknown or incomplete argument '" << arg << "'\n";
       return 2;
     }
   }
@@ -70,14 +72,16 @@ int main(int argc, char** argv) {
     return 2;
   }
   const bool near = near_given || radius_given;
-  if (near && (!near_given || !radius_given || near_seed < 0 || near_seed > 4294967295LL || !(radius_m >= 0.0 && radius_m <= 1.0))) {
+  if (near && (!near_given || !radius_given || near_seed < 0 || near_seed > 4294967295LL ||
+               !(radius_m >= 0.0 && radius_m <= 1.0))) {
     std::cerr << "rope_state_for_seed: --near-seed (0 .. 4294967295) and --radius-m (0 .. 1 m) go "
                  "together; got --near-seed "
               << near_seed << " --radius-m " << radius_m << "\n";
     return 2;
   }
   try {
-    const panda_bullet_sim::RopeParams params = panda_bullet_sim::loadRopeParams(params_file, overrides);
+    const panda_bullet_sim::RopeParams params =
+        panda_bullet_sim::loadRopeParams(params_file, overrides);
     panda_bullet_sim::RopeWorld world(params);
     std::mt19937_64 rng(static_cast<std::uint64_t>(seed));
     if (near) {

@@ -40,7 +40,9 @@ stack_spawn() {
   [ -n "$STACK_RUN_DIR" ] || { stack_log "stack_init was not called"; return 1; }
   local log="$STACK_RUN_DIR/logs/$name.log" pidfile="$STACK_RUN_DIR/logs/.$name.pid"
   rm -f "$pidfile"
-  # bash -c records its own pid, which is the new session's (and process group's) id.
+  # bash -c records its own pid, which is the new session's (and process group's) id; the single
+  # quotes are meant: $$ and "$@" are the inner shell's.
+  # shellcheck disable=SC2016
   setsid bash -c 'echo $$ > "$0"; exec "$@"' "$pidfile" "$@" > "$log" 2>&1 < /dev/null &
   local waited=0
   while [ ! -s "$pidfile" ] && [ "$waited" -lt 50 ]; do sleep 0.1; waited=$((waited + 1)); done

@@ -30,11 +30,11 @@ Polyline clampedCubicBSpline(const Polyline& control, int samples);
 
 /// Parameters of a random rope lying inside the square workspace centred on the table origin.
 struct RandomRopeParams {
-  double length_m = 1.0;      ///< rope length, metres
-  double workspace_m = 1.0;   ///< side of the square workspace, metres
-  double margin_m = 0.03;     ///< distance the rope keeps from the workspace edge, metres
-  int control_points = 6;     ///< b-spline control points (the paper uses 6)
-  int max_attempts = 1000;    ///< tries before giving up
+  double length_m = 1.0;     ///< rope length, metres
+  double workspace_m = 1.0;  ///< side of the square workspace, metres
+  double margin_m = 0.03;    ///< distance the rope keeps from the workspace edge, metres
+  int control_points = 6;    ///< b-spline control points (the paper uses 6)
+  int max_attempts = 1000;   ///< tries before giving up
 };
 
 /// A random planar b-spline rope of exactly `length_m` inside the workspace, as a dense

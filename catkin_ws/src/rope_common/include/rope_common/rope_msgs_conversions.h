@@ -1,6 +1,6 @@
 // Conversions between rope_msgs messages and Eigen, with the validation every node applies to what
-// it receives: 65 points, all finite, frame `table`, grasp nodes in 0..64, consistent array lengths.
-// A malformed message throws MessageError whose text names the field and the value.
+// it receives: 65 points, all finite, frame `table`, grasp nodes in 0..64, consistent array
+// lengths. A malformed message throws MessageError whose text names the field and the value.
 #pragma once
 
 #include <optional>
@@ -8,12 +8,12 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
-#include <ros/time.h>
 #include <rope_msgs/ActionPlan.h>
+#include <rope_msgs/Rollout.h>
 #include <rope_msgs/RopeAction.h>
 #include <rope_msgs/RopeState.h>
-#include <rope_msgs/Rollout.h>
+#include <ros/time.h>
+#include <Eigen/Core>
 
 #include "rope_common/rope_state.h"
 

@@ -9,8 +9,8 @@
 namespace rope_estimator_cpp {
 
 struct ColorGaussian {
-  double weight = 0.5;                                   ///< alpha_k
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();        ///< mu_k, RGB in [0, 1]
+  double weight = 0.5;                                       ///< alpha_k
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();            ///< mu_k, RGB in [0, 1]
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Identity();  ///< Sigma_k
 };
 

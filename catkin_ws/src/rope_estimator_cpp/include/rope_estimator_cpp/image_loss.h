@@ -39,11 +39,11 @@ enum class LossKind { kGmm, kL2 };
 
 struct ImageLossOptions {
   LossKind kind = LossKind::kGmm;
-  double sigma_px = 2.0;        ///< render width, pixels
-  double radius_sigmas = 8.0;   ///< band half-width, sigmas
+  double sigma_px = 2.0;       ///< render width, pixels
+  double radius_sigmas = 8.0;  ///< band half-width, sigmas
   bool clip_occlusion = true;
-  int em_iterations = 3;        ///< EM rounds after the M step from the render
-  bool rope_is_minority = true; ///< after EM, the lighter cluster is the rope
+  int em_iterations = 3;         ///< EM rounds after the M step from the render
+  bool rope_is_minority = true;  ///< after EM, the lighter cluster is the rope
 };
 
 /// Per-pixel E step of one fixed colour model (its clamped P_new), filled as pixels are first
@@ -70,8 +70,8 @@ class TargetCache {
 
 struct ImageLossResult {
   double loss = 0.0;
-  PixelPoints gradient;         ///< dL / d(points), pixels
-  TwoClusterColorModel model;   ///< the M step's clusters
+  PixelPoints gradient;        ///< dL / d(points), pixels
+  TwoClusterColorModel model;  ///< the M step's clusters
   int band_pixels = 0;
 };
 

@@ -13,10 +13,10 @@ namespace rope_estimator_cpp {
 
 struct LossCase {
   std::string image_path;
-  cv::Mat rgb;                 ///< CV_8UC3, RGB
+  cv::Mat rgb;  ///< CV_8UC3, RGB
   PixelPoints points;
   ImageLossOptions options;
-  double torch_loss = 0.0;     ///< what the torch twin gave
+  double torch_loss = 0.0;  ///< what the torch twin gave
   PixelPoints torch_gradient;
 };
 

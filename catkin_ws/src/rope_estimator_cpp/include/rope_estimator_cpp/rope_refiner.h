@@ -4,8 +4,8 @@
 //     chain's radius of gyration, in pixels). The image decides across the rope but barely along
 //     it, so per-point steps leave a shift along the rope; a rigid motion of a curved rope is
 //     pinned by every bend. The regulariser does not change under it. It renders the rope
-//     rigid_sigma_scale times wider, so that a rope a few pixels away still pulls. Steps go along the
-//     normalised gradient of the best parameters so far: after an improvement the step grows by
+//     rigid_sigma_scale times wider, so that a rope a few pixels away still pulls. Steps go along
+//     the normalised gradient of the best parameters so far: after an improvement the step grows by
 //     rigid_step_growth, after a rise it is multiplied by step_decay from the best point; it
 //     stops below min_step_px.
 //  2. slide (slide_px > 0): every point moved the same arc length s along the chain's own curve
@@ -51,18 +51,18 @@ struct RopeRefinerOptions {
   /// The colour model is fitted to the pixels within this many sigma of the rope (the band the
   /// loss is summed over is loss.radius_sigmas).
   double fit_radius_sigmas = 4.0;
-  int rigid_iterations = 12;      ///< stage 1 loss evaluations at most (0: no stage 1)
-  double rigid_step_px = 1.0;     ///< stage 1's first step, pixels (translation and arc)
-  double rigid_step_growth = 1.5; ///< stage 1's step grows by this after each improvement
-  double rigid_sigma_scale = 1.5; ///< stage 1 renders with this times loss.sigma_px (reach)
-  double slide_px = 0.0;          ///< stage 2's largest shift along the chain each way (0: no stage 2)
-  double slide_step_px = 1.0;     ///< stage 2's grid
+  int rigid_iterations = 12;       ///< stage 1 loss evaluations at most (0: no stage 1)
+  double rigid_step_px = 1.0;      ///< stage 1's first step, pixels (translation and arc)
+  double rigid_step_growth = 1.5;  ///< stage 1's step grows by this after each improvement
+  double rigid_sigma_scale = 1.5;  ///< stage 1 renders with this times loss.sigma_px (reach)
+  double slide_px = 0.0;       ///< stage 2's largest shift along the chain each way (0: no stage 2)
+  double slide_step_px = 1.0;  ///< stage 2's grid
   ChainRegularizerOptions regularizer;
   int max_iterations = 40;
-  double step_px = 0.5;          ///< Adam's first step size, pixels
-  double step_decay = 0.5;       ///< the step is multiplied by this whenever the loss rises
-  double min_step_px = 0.02;     ///< stop once the step has shrunk below this
-  int min_iterations = 5;        ///< never stop before this many
+  double step_px = 0.5;       ///< Adam's first step size, pixels
+  double step_decay = 0.5;    ///< the step is multiplied by this whenever the loss rises
+  double min_step_px = 0.02;  ///< stop once the step has shrunk below this
+  int min_iterations = 5;     ///< never stop before this many
   /// Stop when the total loss has improved by less than this fraction of its magnitude over the
   /// last `patience` iterations.
   double tolerance = 1e-4;
@@ -70,13 +70,14 @@ struct RopeRefinerOptions {
 };
 
 struct RopeRefinerResult {
-  PixelPoints points;                ///< refined, pixels
-  std::vector<double> loss;          ///< image loss + regulariser, per iteration (before the step)
-  std::vector<double> image_loss;    ///< image loss alone, per iteration
-  int rigid_iterations = 0;          ///< stage 1 steps taken (its losses, with the wider render, lead `loss`)
-  double slide_px = 0.0;             ///< stage 2's shift along the chain (pixels; + toward the last point)
-  int iterations = 0;                ///< stage 3 steps taken
-  Eigen::VectorXd confidence;        ///< per point in [0, 1]: mean P_new under its segments
+  PixelPoints points;              ///< refined, pixels
+  std::vector<double> loss;        ///< image loss + regulariser, per iteration (before the step)
+  std::vector<double> image_loss;  ///< image loss alone, per iteration
+  int rigid_iterations =
+      0;                  ///< stage 1 steps taken (its losses, with the wider render, lead `loss`)
+  double slide_px = 0.0;  ///< stage 2's shift along the chain (pixels; + toward the last point)
+  int iterations = 0;     ///< stage 3 steps taken
+  Eigen::VectorXd confidence;  ///< per point in [0, 1]: mean P_new under its segments
 };
 
 /// Refinements of one image from several starts (say the perception network's estimate and the
@@ -98,7 +99,8 @@ class RopeRefiner {
 
   /// Refines each start against `rgb` and picks the refined state with the lowest crossScore.
   /// Throws std::invalid_argument for no start or for the reasons `refine` does.
-  CandidateRefinement refineCandidates(const cv::Mat& rgb, const std::vector<PixelPoints>& initials) const;
+  CandidateRefinement refineCandidates(const cv::Mat& rgb,
+                                       const std::vector<PixelPoints>& initials) const;
 
   /// Scores rope states against one image on an equal footing: each state's image loss plus its
   /// chain regulariser, averaged over the colour models fitted to every one of the states. Each
@@ -118,7 +120,7 @@ class RopeRefiner {
 
   RopeRefinerOptions options_;
   ImageLoss loss_;
-  ImageLoss rigid_loss_;  ///< loss_ with sigma_px * rigid_sigma_scale
+  ImageLoss rigid_loss_;                 ///< loss_ with sigma_px * rigid_sigma_scale
   ImageLoss fit_loss_, rigid_fit_loss_;  ///< the same with fit_radius_sigmas (colour fits)
 };
 

@@ -18,9 +18,9 @@ using PixelPoints = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;
 struct RopeRender {
   int width = 0;
   int height = 0;
-  std::vector<int> pixel;      ///< v * width + u
-  std::vector<double> p;       ///< P at that pixel
-  std::vector<int> segment;    ///< the segment j that attains the max
+  std::vector<int> pixel;    ///< v * width + u
+  std::vector<double> p;     ///< P at that pixel
+  std::vector<int> segment;  ///< the segment j that attains the max
 };
 
 class RopeRenderer {

@@ -13,9 +13,9 @@
 namespace rope_estimator_cpp {
 
 struct CameraModel {
-  int width = 0, height = 0;        ///< pixels
+  int width = 0, height = 0;                        ///< pixels
   Eigen::Matrix3d k = Eigen::Matrix3d::Identity();  ///< intrinsics
-  std::vector<double> distortion;   ///< plumb_bob k1 k2 p1 p2 k3 (empty or zeros: none)
+  std::vector<double> distortion;  ///< plumb_bob k1 k2 p1 p2 k3 (empty or zeros: none)
   Eigen::Isometry3d pose_in_table = Eigen::Isometry3d::Identity();  ///< optical frame in `table`
 };
 

@@ -20,7 +20,8 @@ namespace {
 Eigen::Isometry3d toEigen(const geometry_msgs::Transform& t) {
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   pose.translation() << t.translation.x, t.translation.y, t.translation.z;
-  pose.linear() = Eigen::Quaterniond(t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z).toRotationMatrix();
+  pose.linear() =
+      Eigen::Quaterniond(t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z).toRotationMatrix();
   return pose;
 }
 
@@ -28,8 +29,10 @@ class RectifyNode {
  public:
   RectifyNode(ros::NodeHandle& nh, ros::NodeHandle& pnh) : listener_(tf_) {
     double workspace_m = 1.0;
-    if (nh.getParam("/workspace_m", workspace_m)) ROS_INFO("/workspace_m = %g", workspace_m);
-    else ROS_INFO("/workspace_m = %g (default)", workspace_m);
+    if (nh.getParam("/workspace_m", workspace_m))
+      ROS_INFO("/workspace_m = %g", workspace_m);
+    else
+      ROS_INFO("/workspace_m = %g (default)", workspace_m);
     int size_px = 224;
     pnh.param("size_px", size_px, 224);
     pnh.param<std::string>("table_frame", table_frame_, "table");
@@ -57,8 +60,8 @@ class RectifyNode {
       return;
     }
     if (msg->width != info->width || msg->height != info->height) {
-      ROS_ERROR("camera/image_raw is %u x %u, camera_info says %u x %u: image dropped", msg->width, msg->height,
-                info->width, info->height);
+      ROS_ERROR("camera/image_raw is %u x %u, camera_info says %u x %u: image dropped", msg->width,
+                msg->height, info->width, info->height);
       return;
     }
     cv_bridge::CvImageConstPtr rgb;
@@ -71,10 +74,11 @@ class RectifyNode {
     }
     geometry_msgs::TransformStamped pose;
     try {
-      pose = tf_.lookupTransform(table_frame_, msg->header.frame_id, ros::Time(0), ros::Duration(0.2));
+      pose =
+          tf_.lookupTransform(table_frame_, msg->header.frame_id, ros::Time(0), ros::Duration(0.2));
     } catch (const tf2::TransformException& error) {
-      ROS_WARN_THROTTLE(5.0, "no pose of '%s' in '%s': %s", msg->header.frame_id.c_str(), table_frame_.c_str(),
-                        error.what());
+      ROS_WARN_THROTTLE(5.0, "no pose of '%s' in '%s': %s", msg->header.frame_id.c_str(),
+                        table_frame_.c_str(), error.what());
       return;
     }
     try {
@@ -89,7 +93,8 @@ class RectifyNode {
         rectifier_ = std::make_unique<TopDownRectifier>(*topdown_, camera);
         camera_ = camera;
       }
-      cv_bridge::CvImage out(msg->header, sensor_msgs::image_encodings::RGB8, rectifier_->rectify(rgb->image));
+      cv_bridge::CvImage out(msg->header, sensor_msgs::image_encodings::RGB8,
+                             rectifier_->rectify(rgb->image));
       out.header.frame_id = table_frame_;
       pub_.publish(out.toImageMsg());
     } catch (const std::exception& error) {
@@ -99,7 +104,8 @@ class RectifyNode {
 
   bool sameCamera(const CameraModel& c) const {
     return c.width == camera_.width && c.height == camera_.height && c.k == camera_.k &&
-           c.distortion == camera_.distortion && c.pose_in_table.isApprox(camera_.pose_in_table, 1e-9);
+           c.distortion == camera_.distortion &&
+           c.pose_in_table.isApprox(camera_.pose_in_table, 1e-9);
   }
 
   tf2_ros::Buffer tf_;

@@ -37,7 +37,8 @@ class RefinerNode {
     RopeRefinerOptions options;
     std::string loss;
     pnh.param<std::string>("loss", loss, "gmm");
-    if (loss != "gmm" && loss != "l2") throw std::invalid_argument("~loss is '" + loss + "', expected gmm or l2");
+    if (loss != "gmm" && loss != "l2")
+      throw std::invalid_argument("~loss is '" + loss + "', expected gmm or l2");
     options.loss.kind = loss == "gmm" ? LossKind::kGmm : LossKind::kL2;
     pnh.param("sigma_px", options.loss.sigma_px, options.loss.sigma_px);
     pnh.param("iterations", options.max_iterations, options.max_iterations);
@@ -45,47 +46,57 @@ class RefinerNode {
     pnh.param("model_refresh", options.model_refresh, options.model_refresh);
     pnh.param("slide_px", options.slide_px, options.slide_px);
     if (!(options.slide_px >= 0.0))
-      throw std::invalid_argument("~slide_px is " + std::to_string(options.slide_px) + ", expected >= 0");
+      throw std::invalid_argument("~slide_px is " + std::to_string(options.slide_px) +
+                                  ", expected >= 0");
     if (options.max_iterations < 1 || options.rigid_iterations < 0 || options.model_refresh < 1)
-      throw std::invalid_argument("~iterations is " + std::to_string(options.max_iterations) +
-                                  ", ~rigid_iterations " + std::to_string(options.rigid_iterations) +
-                                  ", ~model_refresh " + std::to_string(options.model_refresh) +
-                                  ": expected >= 1, >= 0 and >= 1");
+      throw std::invalid_argument(
+          "~iterations is " + std::to_string(options.max_iterations) + ", ~rigid_iterations " +
+          std::to_string(options.rigid_iterations) + ", ~model_refresh " +
+          std::to_string(options.model_refresh) + ": expected >= 1, >= 0 and >= 1");
     pnh.param("clip_occlusion", options.loss.clip_occlusion, options.loss.clip_occlusion);
     double rope_length_m = 0.0;
     pnh.param("rope_length_m", rope_length_m, 0.0);
-    pnh.param("rope_length_weight", options.regularizer.rope_length_weight, options.regularizer.rope_length_weight);
+    pnh.param("rope_length_weight", options.regularizer.rope_length_weight,
+              options.regularizer.rope_length_weight);
     if (!(rope_length_m >= 0.0) || !(options.regularizer.rope_length_weight >= 0.0))
-      throw std::invalid_argument("~rope_length_m is " + std::to_string(rope_length_m) + " and ~rope_length_weight " +
-                                  std::to_string(options.regularizer.rope_length_weight) + ": expected >= 0 (0 m: unknown)");
+      throw std::invalid_argument("~rope_length_m is " + std::to_string(rope_length_m) +
+                                  " and ~rope_length_weight " +
+                                  std::to_string(options.regularizer.rope_length_weight) +
+                                  ": expected >= 0 (0 m: unknown)");
     options.regularizer.rope_length_px = rope_length_m * camera_->sizePx() / workspace_m;
     ROS_INFO("~rope_length_m = %g (%g px)%s, ~rope_length_weight = %g", rope_length_m,
-             options.regularizer.rope_length_px, rope_length_m > 0.0 ? "" : ": unknown, the image decides",
+             options.regularizer.rope_length_px,
+             rope_length_m > 0.0 ? "" : ": unknown, the image decides",
              options.regularizer.rope_length_weight);
     pnh.param("match_tolerance_s", match_tolerance_s_, 1.0);
     pnh.param("keep_better", keep_better_, false);
     pnh.param("track_predicted", track_predicted_, false);
     pnh.param("predicted_hold_s", predicted_hold_s_, 3.0);
     if (!(predicted_hold_s_ > 0.0))
-      throw std::invalid_argument("~predicted_hold_s is " + std::to_string(predicted_hold_s_) + ", expected > 0");
-    ROS_INFO("~loss = %s, ~sigma_px = %g, ~iterations = %d, ~rigid_iterations = %d, ~model_refresh = %d, "
-             "~slide_px = %g, ~clip_occlusion = %d, ~match_tolerance_s = %g, ~keep_better = %d, "
-             "~track_predicted = %d, ~predicted_hold_s = %g",
-             loss.c_str(), options.loss.sigma_px, options.max_iterations, options.rigid_iterations,
-             options.model_refresh, options.slide_px, options.loss.clip_occlusion, match_tolerance_s_, keep_better_,
-             track_predicted_, predicted_hold_s_);
+      throw std::invalid_argument("~predicted_hold_s is " + std::to_string(predicted_hold_s_) +
+                                  ", expected > 0");
+    ROS_INFO(
+        "~loss = %s, ~sigma_px = %g, ~iterations = %d, ~rigid_iterations = %d, ~model_refresh = "
+        "%d, "
+        "~slide_px = %g, ~clip_occlusion = %d, ~match_tolerance_s = %g, ~keep_better = %d, "
+        "~track_predicted = %d, ~predicted_hold_s = %g",
+        loss.c_str(), options.loss.sigma_px, options.max_iterations, options.rigid_iterations,
+        options.model_refresh, options.slide_px, options.loss.clip_occlusion, match_tolerance_s_,
+        keep_better_, track_predicted_, predicted_hold_s_);
     refiner_ = std::make_unique<RopeRefiner>(options);
     state_pub_ = nh.advertise<rope_msgs::RopeState>("rope/state", 5);
     markers_pub_ = nh.advertise<visualization_msgs::MarkerArray>("rope/markers", 2);
     coarse_sub_ = nh.subscribe("rope/state_coarse", 5, &RefinerNode::onCoarse, this);
-    if (track_predicted_) predicted_sub_ = nh.subscribe("rope/state_predicted", 5, &RefinerNode::onPredicted, this);
+    if (track_predicted_)
+      predicted_sub_ = nh.subscribe("rope/state_predicted", 5, &RefinerNode::onPredicted, this);
     image_sub_ = nh.subscribe("camera/image_topdown", 2, &RefinerNode::onImage, this);
   }
 
  private:
   void onCoarse(const rope_msgs::RopeState& msg) {
     try {
-      const rope_common::RopePoints points = rope_common::ropeStateToEigen(msg, "rope/state_coarse");
+      const rope_common::RopePoints points =
+          rope_common::ropeStateToEigen(msg, "rope/state_coarse");
       std::lock_guard<std::mutex> lock(mutex_);
       coarse_ = points;
       coarse_stamp_ = msg.header.stamp;
@@ -96,7 +107,8 @@ class RefinerNode {
 
   void onPredicted(const rope_msgs::RopeState& msg) {
     try {
-      const rope_common::RopePoints points = rope_common::ropeStateToEigen(msg, "rope/state_predicted");
+      const rope_common::RopePoints points =
+          rope_common::ropeStateToEigen(msg, "rope/state_predicted");
       std::lock_guard<std::mutex> lock(mutex_);
       predicted_ = points;
       predicted_stamp_ = msg.header.stamp;
@@ -114,16 +126,18 @@ class RefinerNode {
   }
 
   void onImage(const sensor_msgs::ImageConstPtr& msg) {
-    if (msg->width != static_cast<unsigned>(camera_->sizePx()) || msg->height != static_cast<unsigned>(camera_->sizePx())) {
-      ROS_ERROR("camera/image_topdown is %u x %u, expected %d x %d: image dropped", msg->width, msg->height,
-                camera_->sizePx(), camera_->sizePx());
+    if (msg->width != static_cast<unsigned>(camera_->sizePx()) ||
+        msg->height != static_cast<unsigned>(camera_->sizePx())) {
+      ROS_ERROR("camera/image_topdown is %u x %u, expected %d x %d: image dropped", msg->width,
+                msg->height, camera_->sizePx(), camera_->sizePx());
       return;
     }
     cv_bridge::CvImageConstPtr rgb;
     try {
       rgb = cv_bridge::toCvShare(msg, sensor_msgs::image_encodings::RGB8);
     } catch (const cv_bridge::Exception& error) {
-      ROS_ERROR("camera/image_topdown encoding is '%s' (%s): image dropped", msg->encoding.c_str(), error.what());
+      ROS_ERROR("camera/image_topdown encoding is '%s' (%s): image dropped", msg->encoding.c_str(),
+                error.what());
       return;
     }
     std::optional<rope_common::RopePoints> start, warm;
@@ -147,7 +161,9 @@ class RefinerNode {
           start = tracked;
         }
         if (fresh) coarse_.reset();
-        ROS_INFO_THROTTLE(30.0, "%d frames started from the planner's prediction or tracked from it", tracked_frames_);
+        ROS_INFO_THROTTLE(30.0,
+                          "%d frames started from the planner's prediction or tracked from it",
+                          tracked_frames_);
       } else if (fresh) {
         start = coarse_;
         coarse_.reset();  // used once; later frames warm-start from the refined state
@@ -172,10 +188,13 @@ class RefinerNode {
     try {
       RopeRefinerResult result;
       if (warm) {
-        CandidateRefinement choice = refiner_->refineCandidates(rgb->image, {toPixels(*start), toPixels(*warm)});
+        CandidateRefinement choice =
+            refiner_->refineCandidates(rgb->image, {toPixels(*start), toPixels(*warm)});
         ++(choice.best == 0 ? coarse_kept_ : warm_kept_);
-        ROS_INFO_THROTTLE(30.0, "fresh coarse estimate against the refined state: coarse kept %d times, refined %d",
-                          coarse_kept_, warm_kept_);
+        ROS_INFO_THROTTLE(
+            30.0,
+            "fresh coarse estimate against the refined state: coarse kept %d times, refined %d",
+            coarse_kept_, warm_kept_);
         result = std::move(choice.results[choice.best]);
       } else {
         result = refiner_->refine(rgb->image, toPixels(*start));
@@ -183,8 +202,8 @@ class RefinerNode {
       rope_common::RopePoints refined;
       for (int i = 0; i < rope_common::kNumRopePoints; ++i)
         refined.row(i) = camera_->pixelToTable(result.points.row(i).transpose()).transpose();
-      const rope_msgs::RopeState out =
-          rope_common::eigenToRopeState(refined, msg->header.stamp, result.confidence.cwiseMax(0.0).cwiseMin(1.0));
+      const rope_msgs::RopeState out = rope_common::eigenToRopeState(
+          refined, msg->header.stamp, result.confidence.cwiseMax(0.0).cwiseMin(1.0));
       {
         std::lock_guard<std::mutex> lock(mutex_);
         last_ = refined;

@@ -13,8 +13,10 @@ int main(int argc, char** argv) {
   std::string cases_path, out_path;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string arg = argv[i];
-    if (arg == "--cases") cases_path = argv[i + 1];
-    else if (arg == "--out") out_path = argv[i + 1];
+    if (arg == "--cases")
+      cases_path = argv[i + 1];
+    else if (arg == "--out")
+      out_path = argv[i + 1];
   }
   if (cases_path.empty() || out_path.empty()) {
     std::cerr << "usage: image_loss_cases --cases DIR/cases.json --out RESULTS.json\n";
@@ -25,7 +27,8 @@ int main(int argc, char** argv) {
     for (const auto& c : rope_estimator_cpp::readLossCases(cases_path)) {
       const auto r = rope_estimator_cpp::ImageLoss(c.options).evaluate(c.rgb, c.points);
       nlohmann::json gradient = nlohmann::json::array();
-      for (Eigen::Index i = 0; i < r.gradient.rows(); ++i) gradient.push_back({r.gradient(i, 0), r.gradient(i, 1)});
+      for (Eigen::Index i = 0; i < r.gradient.rows(); ++i)
+        gradient.push_back({r.gradient(i, 0), r.gradient(i, 1)});
       results.push_back({{"image", c.image_path}, {"loss", r.loss}, {"gradient", gradient}});
     }
     std::ofstream(out_path) << results.dump(1);

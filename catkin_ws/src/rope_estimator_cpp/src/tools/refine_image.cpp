@@ -1,5 +1,6 @@
 // refine_image: refines a rope estimate against one image file with the self-supervised loss.
-//   rosrun rope_estimator_cpp refine_image --image IMG --init INIT.json [--init INIT2.json ...] --out OUT.json
+//   rosrun rope_estimator_cpp refine_image --image IMG --init INIT.json [--init INIT2.json ...]
+//   --out OUT.json
 //       [--loss gmm|l2] [--iterations N] [--rigid-iterations N] [--rigid-sigma-scale S]
 //       [--step PX] [--em-iterations N] [--bending-weight W] [--max-bend RAD] [--sigma PX]
 //       [--model-refresh N] [--fit-radius-sigmas S] [--no-clip] [--fixed-iterations] [--repeat N]
@@ -9,12 +10,12 @@
 // wall_ms (a warm refiner, as in refiner_node) and the first as wall_ms_first.
 // INIT.json: {"points_px": [[x, y], ...]}, two or more ordered points in the image's pixels,
 // resampled to 65 points along their polyline (with --keep-points: exactly 65 points, refined as
-// given, as refiner_node refines a state; perception's points are not equally spaced). OUT.json: {"points_px": 65 points, "loss": [per
-// iteration], "image_loss": [...], "iterations": n, "wall_ms": ..., "confidence": [65]}.
-// With --init given more than once, each start is refined and the refined state with the lowest
-// cross score (RopeRefiner::crossScore) is written as above, plus "best" (its index, in the order
-// of the --init flags), "score" (one per start) and "candidates" (each start's points_px, loss and
-// iterations); wall_ms then times the whole choice.
+// given, as refiner_node refines a state; perception's points are not equally spaced). OUT.json:
+// {"points_px": 65 points, "loss": [per iteration], "image_loss": [...], "iterations": n,
+// "wall_ms": ..., "confidence": [65]}. With --init given more than once, each start is refined and
+// the refined state with the lowest cross score (RopeRefiner::crossScore) is written as above, plus
+// "best" (its index, in the order of the --init flags), "score" (one per start) and "candidates"
+// (each start's points_px, loss and iterations); wall_ms then times the whole choice.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -58,63 +59,96 @@ int main(int argc, char** argv) {
         if (i + 1 >= argc) throw std::invalid_argument(arg + " needs a value");
         return argv[++i];
       };
-      if (arg == "--image") image_path = value();
-      else if (arg == "--init") init_paths.push_back(value());
-      else if (arg == "--out") out_path = value();
-      else if (arg == "--loss") loss = value();
-      else if (arg == "--iterations") options.max_iterations = std::stoi(value());
-      else if (arg == "--rigid-iterations") options.rigid_iterations = std::stoi(value());
-      else if (arg == "--step") options.step_px = std::stod(value());
-      else if (arg == "--rigid-sigma-scale") options.rigid_sigma_scale = std::stod(value());
-      else if (arg == "--em-iterations") options.loss.em_iterations = std::stoi(value());
-      else if (arg == "--bending-weight") options.regularizer.bending_weight = std::stod(value());
-      else if (arg == "--max-bend") options.regularizer.max_bend_rad = std::stod(value());
-      else if (arg == "--rope-length-px") options.regularizer.rope_length_px = std::stod(value());
-      else if (arg == "--rope-length-weight") options.regularizer.rope_length_weight = std::stod(value());
-      else if (arg == "--sigma") options.loss.sigma_px = std::stod(value());
-      else if (arg == "--no-clip") options.loss.clip_occlusion = false;
-      else if (arg == "--model-refresh") options.model_refresh = std::stoi(value());
-      else if (arg == "--fit-radius-sigmas") options.fit_radius_sigmas = std::stod(value());
-      else if (arg == "--repeat") repeat = std::stoi(value());
-      else if (arg == "--keep-points") keep_points = true;
-      else if (arg == "--slide") options.slide_px = std::stod(value());
+      if (arg == "--image")
+        image_path = value();
+      else if (arg == "--init")
+        init_paths.push_back(value());
+      else if (arg == "--out")
+        out_path = value();
+      else if (arg == "--loss")
+        loss = value();
+      else if (arg == "--iterations")
+        options.max_iterations = std::stoi(value());
+      else if (arg == "--rigid-iterations")
+        options.rigid_iterations = std::stoi(value());
+      else if (arg == "--step")
+        options.step_px = std::stod(value());
+      else if (arg == "--rigid-sigma-scale")
+        options.rigid_sigma_scale = std::stod(value());
+      else if (arg == "--em-iterations")
+        options.loss.em_iterations = std::stoi(value());
+      else if (arg == "--bending-weight")
+        options.regularizer.bending_weight = std::stod(value());
+      else if (arg == "--max-bend")
+        options.regularizer.max_bend_rad = std::stod(value());
+      else if (arg == "--rope-length-px")
+        options.regularizer.rope_length_px = std::stod(value());
+      else if (arg == "--rope-length-weight")
+        options.regularizer.rope_length_weight = std::stod(value());
+      else if (arg == "--sigma")
+        options.loss.sigma_px = std::stod(value());
+      else if (arg == "--no-clip")
+        options.loss.clip_occlusion = false;
+      else if (arg == "--model-refresh")
+        options.model_refresh = std::stoi(value());
+      else if (arg == "--fit-radius-sigmas")
+        options.fit_radius_sigmas = std::stod(value());
+      else if (arg == "--repeat")
+        repeat = std::stoi(value());
+      else if (arg == "--keep-points")
+        keep_points = true;
+      else if (arg == "--slide")
+        options.slide_px = std::stod(value());
       else if (arg == "--fixed-iterations") {  // exactly --iterations, no early stop (timing)
         options.tolerance = -INFINITY;
         options.min_step_px = 0.0;
         options.step_decay = 1.0;
-      }
-      else throw std::invalid_argument("unknown argument " + arg);
+      } else
+        throw std::invalid_argument("unknown argument " + arg);
     }
     if (image_path.empty() || init_paths.empty() || out_path.empty())
       throw std::invalid_argument("--image, --init and --out are required");
-    if (loss != "gmm" && loss != "l2") throw std::invalid_argument("--loss is '" + loss + "', expected gmm or l2");
+    if (loss != "gmm" && loss != "l2")
+      throw std::invalid_argument("--loss is '" + loss + "', expected gmm or l2");
     if (options.max_iterations < 1) throw std::invalid_argument("--iterations must be at least 1");
-    if (options.rigid_iterations < 0) throw std::invalid_argument("--rigid-iterations must be at least 0");
+    if (options.rigid_iterations < 0)
+      throw std::invalid_argument("--rigid-iterations must be at least 0");
     if (!(options.step_px > 0)) throw std::invalid_argument("--step must be positive");
-    if (options.loss.em_iterations < 0) throw std::invalid_argument("--em-iterations must be at least 0");
+    if (options.loss.em_iterations < 0)
+      throw std::invalid_argument("--em-iterations must be at least 0");
     if (!(options.loss.sigma_px > 0)) throw std::invalid_argument("--sigma must be positive");
     if (options.model_refresh < 1)
-      throw std::invalid_argument("--model-refresh is " + std::to_string(options.model_refresh) + ", expected at least 1");
+      throw std::invalid_argument("--model-refresh is " + std::to_string(options.model_refresh) +
+                                  ", expected at least 1");
     if (!(options.fit_radius_sigmas > 0))
       throw std::invalid_argument("--fit-radius-sigmas must be positive");
-    if (!(options.slide_px >= 0)) throw std::invalid_argument("--slide is " + std::to_string(options.slide_px) + ", expected >= 0");
+    if (!(options.slide_px >= 0))
+      throw std::invalid_argument("--slide is " + std::to_string(options.slide_px) +
+                                  ", expected >= 0");
     if (!(options.regularizer.rope_length_px >= 0))
-      throw std::invalid_argument("--rope-length-px is " + std::to_string(options.regularizer.rope_length_px) +
+      throw std::invalid_argument("--rope-length-px is " +
+                                  std::to_string(options.regularizer.rope_length_px) +
                                   ", expected >= 0 (0: unknown)");
     if (!(options.regularizer.rope_length_weight >= 0))
-      throw std::invalid_argument("--rope-length-weight is " + std::to_string(options.regularizer.rope_length_weight) +
+      throw std::invalid_argument("--rope-length-weight is " +
+                                  std::to_string(options.regularizer.rope_length_weight) +
                                   ", expected >= 0");
-    if (repeat < 1) throw std::invalid_argument("--repeat is " + std::to_string(repeat) + ", expected at least 1");
+    if (repeat < 1)
+      throw std::invalid_argument("--repeat is " + std::to_string(repeat) +
+                                  ", expected at least 1");
   } catch (const std::exception& error) {
     return fail(std::string(error.what()) +
-                    "\nusage: refine_image --image IMG --init INIT.json [--init INIT2.json ...] --out OUT.json [--loss gmm|l2] "
+                    "\nusage: refine_image --image IMG --init INIT.json [--init INIT2.json ...] "
+                    "--out OUT.json [--loss gmm|l2] "
                     "[--iterations N] [--rigid-iterations N] [--rigid-sigma-scale S] [--step PX] "
                     "[--em-iterations N] [--bending-weight W] [--max-bend RAD] [--sigma PX] "
-                    "[--model-refresh N] [--fit-radius-sigmas S] [--no-clip] [--fixed-iterations] [--repeat N] "
+                    "[--model-refresh N] [--fit-radius-sigmas S] [--no-clip] [--fixed-iterations] "
+                    "[--repeat N] "
                     "[--keep-points] [--slide PX] [--rope-length-px PX [--rope-length-weight W]]",
                 2);
   }
-  options.loss.kind = loss == "gmm" ? rope_estimator_cpp::LossKind::kGmm : rope_estimator_cpp::LossKind::kL2;
+  options.loss.kind =
+      loss == "gmm" ? rope_estimator_cpp::LossKind::kGmm : rope_estimator_cpp::LossKind::kL2;
 
   const cv::Mat bgr = cv::imread(image_path, cv::IMREAD_COLOR);
   if (bgr.empty()) return fail("cannot read the image " + image_path);
@@ -132,19 +166,23 @@ int main(int argc, char** argv) {
         return fail(init_path + ": points_px is missing or not a list");
       const auto& points = j["points_px"];
       if (points.size() < 2)
-        return fail(init_path + ": points_px has " + std::to_string(points.size()) + " points, expected at least 2");
+        return fail(init_path + ": points_px has " + std::to_string(points.size()) +
+                    " points, expected at least 2");
       init.resize(static_cast<Eigen::Index>(points.size()), 2);
       for (std::size_t i = 0; i < points.size(); ++i) {
-        if (!points[i].is_array() || points[i].size() != 2 || !points[i][0].is_number() || !points[i][1].is_number())
-          return fail(init_path + ": points_px[" + std::to_string(i) + "] is not an [x, y] pair of numbers");
+        if (!points[i].is_array() || points[i].size() != 2 || !points[i][0].is_number() ||
+            !points[i][1].is_number())
+          return fail(init_path + ": points_px[" + std::to_string(i) +
+                      "] is not an [x, y] pair of numbers");
         init(static_cast<Eigen::Index>(i), 0) = points[i][0].get<double>();
         init(static_cast<Eigen::Index>(i), 1) = points[i][1].get<double>();
       }
       if (!init.allFinite()) return fail(init_path + ": points_px has a non-finite value");
       if (keep_points && init.rows() != rope_common::kNumRopePoints)
-        return fail(init_path + ": points_px has " + std::to_string(init.rows()) + " points; --keep-points needs " +
-                    std::to_string(rope_common::kNumRopePoints));
-      starts.push_back(keep_points ? init : rope_common::resamplePolyline(init, rope_common::kNumRopePoints));
+        return fail(init_path + ": points_px has " + std::to_string(init.rows()) +
+                    " points; --keep-points needs " + std::to_string(rope_common::kNumRopePoints));
+      starts.push_back(
+          keep_points ? init : rope_common::resamplePolyline(init, rope_common::kNumRopePoints));
     } catch (const nlohmann::json::exception& error) {
       return fail(init_path + ": " + error.what());
     } catch (const std::exception& error) {
@@ -164,13 +202,15 @@ int main(int argc, char** argv) {
       } else {
         choice = refiner.refineCandidates(rgb, starts);
       }
-      times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      times.push_back(
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     }
     const rope_estimator_cpp::RopeRefinerResult& result = choice.results[choice.best];
     const double wall_ms_first = times.front();
     std::sort(times.begin(), times.end());
-    const double wall_ms = times.size() % 2 ? times[times.size() / 2]
-                                            : 0.5 * (times[times.size() / 2 - 1] + times[times.size() / 2]);
+    const double wall_ms = times.size() % 2
+                               ? times[times.size() / 2]
+                               : 0.5 * (times[times.size() / 2 - 1] + times[times.size() / 2]);
     nlohmann::json out;
     out["points_px"] = pointsJson(result.points);
     out["loss"] = result.loss;
@@ -181,7 +221,8 @@ int main(int argc, char** argv) {
     out["wall_ms"] = wall_ms;
     out["wall_ms_first"] = wall_ms_first;
     out["repeat"] = repeat;
-    out["confidence"] = std::vector<double>(result.confidence.data(), result.confidence.data() + result.confidence.size());
+    out["confidence"] = std::vector<double>(result.confidence.data(),
+                                            result.confidence.data() + result.confidence.size());
     out["image_size"] = {rgb.cols, rgb.rows};
     if (starts.size() > 1) {
       out["best"] = choice.best;
@@ -197,10 +238,12 @@ int main(int argc, char** argv) {
     }
     std::ofstream(out_path) << out.dump(1);
     if (starts.size() > 1)
-      std::cout << "start " << choice.best << " of " << starts.size() << " explains the image best; ";
+      std::cout << "start " << choice.best << " of " << starts.size()
+                << " explains the image best; ";
     std::cout << "refined " << result.iterations << " iterations in " << wall_ms << " ms, loss "
-              << result.loss.front() << " -> " << *std::min_element(result.loss.begin(), result.loss.end())
-              << "; wrote " << out_path << "\n";
+              << result.loss.front() << " -> "
+              << *std::min_element(result.loss.begin(), result.loss.end()) << "; wrote " << out_path
+              << "\n";
   } catch (const std::exception& error) {
     return fail(error.what());
   }

@@ -4,8 +4,8 @@
 // joint limits before anything is sent. mppi_node sends the steps to the arm in order.
 #pragma once
 
-#include <stdexcept>
 #include <cstdint>
+#include <stdexcept>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -19,11 +19,11 @@
 namespace rope_mpc {
 
 struct ExecutorParams {
-  double approach_height_m = 0.10;  ///< TCP height above the table before and after an action
-  double grasp_height_m = 0.006;    ///< TCP height at the grasp: the rope's axis (its radius)
-  double lift_height_m = 0.02;      ///< lift while carrying (the datasets' grasp_height_m)
-  double control_rate_hz = 100.0;   ///< joint trajectory samples per second
-  CartesianLimits limits;           ///< Franka's Cartesian limits (free motion)
+  double approach_height_m = 0.10;       ///< TCP height above the table before and after an action
+  double grasp_height_m = 0.006;         ///< TCP height at the grasp: the rope's axis (its radius)
+  double lift_height_m = 0.02;           ///< lift while carrying (the datasets' grasp_height_m)
+  double control_rate_hz = 100.0;        ///< joint trajectory samples per second
+  CartesianLimits limits;                ///< Franka's Cartesian limits (free motion)
   double descend_speed_fraction = 0.25;  ///< limits scale going down to and up from the rope
   /// Limits scale while carrying the rope: 0.15 of 1.7 m/s peaks at 0.25 m/s, the speed the
   /// dynamics datasets were recorded at (panda_bullet_sim's max_speed_mps).
@@ -43,7 +43,7 @@ struct ExecutorParams {
 struct ExecutionStep {
   enum class Kind { kMove, kGrasp, kRelease };
   Kind kind = Kind::kMove;
-  std::string name;                       ///< "approach", "descend", "grasp", "carry", ...
+  std::string name;                         ///< "approach", "descend", "grasp", "carry", ...
   panda_model::JointTrajectory trajectory;  ///< kMove only: checked, first point at time 0
   std::vector<CartesianSample> cartesian;   ///< kMove only: the TCP motion it follows (`table`)
 };
@@ -62,7 +62,8 @@ class ExecutionError : public std::runtime_error {
   ExecutionError(const std::string& what, Cause cause, int code = 0)
       : std::runtime_error(what), cause(cause), code(code) {}
   Cause cause;
-  int code;  ///< Ruckig's result code (kMotion) or the FollowTrajectory error code (kTrajectoryCheck)
+  int code;  ///< Ruckig's result code (kMotion) or the FollowTrajectory error code
+             ///< (kTrajectoryCheck)
 };
 
 class ActionExecutor {

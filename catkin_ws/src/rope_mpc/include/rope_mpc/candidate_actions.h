@@ -22,10 +22,10 @@ struct SequenceNoise {
 
 /// How sequences are made and perturbed.
 struct CandidateParams {
-  int horizon = 10;                 ///< actions per sequence
-  double max_action_m = 0.03;       ///< a_max: the largest displacement of one action, metres
-  double initial_fraction = 0.8;    ///< the heuristic's step: initial_fraction * a_max along e1
-  double sigma_end_fraction = 0.15; ///< delta_x, delta_y ~ N(0, (sigma_end_fraction a_max)^2)
+  int horizon = 10;                   ///< actions per sequence
+  double max_action_m = 0.03;         ///< a_max: the largest displacement of one action, metres
+  double initial_fraction = 0.8;      ///< the heuristic's step: initial_fraction * a_max along e1
+  double sigma_end_fraction = 0.15;   ///< delta_x, delta_y ~ N(0, (sigma_end_fraction a_max)^2)
   double sigma_curve_fraction = 0.5;  ///< delta_c ~ N(0, (sigma_curve_fraction a_max)^2)
 
   /// Throws std::invalid_argument naming the field for a value out of range.

@@ -38,10 +38,10 @@ class PlanningError : public std::runtime_error {
 
 struct MppiParams {
   CandidateParams candidates;
-  int node_stride = 2;  ///< candidates: nodes 0, s, 2s, ... and node 64 (s = 2: 33 of 65)
-  int samples_per_node = 30;   ///< sequences per candidate node
-  double lambda_m = 0.01;      ///< MPPI temperature, in the cost's unit (metres)
-  unsigned seed = 0;           ///< exploration noise generator
+  int node_stride = 2;        ///< candidates: nodes 0, s, 2s, ... and node 64 (s = 2: 33 of 65)
+  int samples_per_node = 30;  ///< sequences per candidate node
+  double lambda_m = 0.01;     ///< MPPI temperature, in the cost's unit (metres)
+  unsigned seed = 0;          ///< exploration noise generator
 
   /// Throws std::invalid_argument naming the field for a value out of range.
   void validate() const;
@@ -50,17 +50,17 @@ struct MppiParams {
 /// One candidate's outcome in a planning step.
 struct CandidateResult {
   int grasp_node = 0;
-  bool reachable = true;       ///< false: its averaged gripper path leaves the reachable region
-  double cost = 0.0;           ///< cost of its averaged sequence (metres); NaN when unreachable
-  Displacements actions;       ///< its weighted-average sequence
+  bool reachable = true;  ///< false: its averaged gripper path leaves the reachable region
+  double cost = 0.0;      ///< cost of its averaged sequence (metres); NaN when unreachable
+  Displacements actions;  ///< its weighted-average sequence
 };
 
 struct Plan {
   int grasp_node = 0;
-  Displacements actions;       ///< horizon x 2, metres, execution order
-  double predicted_cost = 0.0; ///< the model's cost of `actions` (metres)
+  Displacements actions;        ///< horizon x 2, metres, execution order
+  double predicted_cost = 0.0;  ///< the model's cost of `actions` (metres)
   std::vector<CandidateResult> candidates;
-  int rollouts = 0;            ///< sequences sent to the model
+  int rollouts = 0;  ///< sequences sent to the model
 };
 
 /// Normalised MPPI weights w_k = exp(-(S_k - min S) / lambda) / sum. Throws

@@ -18,12 +18,12 @@ namespace rope_mpc {
 std::string checkedPolicy(const std::string& policy);
 
 struct TrialParams {
-  double goal_tolerance_m = 0.02;     ///< done when the average deviation is below this (m)
-  int max_steps = 100;                ///< actions a trial may execute
-  int max_failed_actions = 20;        ///< failed actions in a row that end a trial
+  double goal_tolerance_m = 0.02;       ///< done when the average deviation is below this (m)
+  int max_steps = 100;                  ///< actions a trial may execute
+  int max_failed_actions = 20;          ///< failed actions in a row that end a trial
   double failed_grasp_radius_m = 0.03;  ///< grasps this close to a failed one are avoided (m)
-  int failed_grasp_memory = 3;        ///< for this many plans after the failure
-  std::string policy = "mppi";        ///< mppi, random_shooting or greedy
+  int failed_grasp_memory = 3;          ///< for this many plans after the failure
+  std::string policy = "mppi";          ///< mppi, random_shooting or greedy
 
   /// Throws std::invalid_argument naming the parameter (as ~name) and its value.
   void validate() const;

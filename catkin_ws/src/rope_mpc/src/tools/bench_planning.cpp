@@ -39,10 +39,14 @@ int main(int argc, char** argv) {
   bool json = false;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
-    if (arg == "--steps" && i + 1 < argc) steps = std::stoi(argv[++i]);
-    else if (arg == "--seed" && i + 1 < argc) seed = static_cast<unsigned>(std::stoul(argv[++i]));
-    else if (arg == "--budget-s" && i + 1 < argc) budget_s = std::stod(argv[++i]);
-    else if (arg == "--json") json = true;
+    if (arg == "--steps" && i + 1 < argc)
+      steps = std::stoi(argv[++i]);
+    else if (arg == "--seed" && i + 1 < argc)
+      seed = static_cast<unsigned>(std::stoul(argv[++i]));
+    else if (arg == "--budget-s" && i + 1 < argc)
+      budget_s = std::stod(argv[++i]);
+    else if (arg == "--json")
+      json = true;
     else {
       std::cerr << "usage: bench_planning [--steps N] [--seed S] [--budget-s B] [--json]\n"
                 << "unknown argument '" << arg << "'\n";
@@ -73,18 +77,21 @@ int main(int argc, char** argv) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   };
   try {
-    model.costs(rope_common::resampleToState(rope_common::randomBSplineRope(rng, rope)), {0},
-                {rope_mpc::Displacements::Zero(10, 2)},
-                rope_common::resampleToState(rope_common::randomBSplineRope(rng, rope)));  // warm-up
+    model.costs(
+        rope_common::resampleToState(rope_common::randomBSplineRope(rng, rope)), {0},
+        {rope_mpc::Displacements::Zero(10, 2)},
+        rope_common::resampleToState(rope_common::randomBSplineRope(rng, rope)));  // warm-up
     for (int s = 0; s < steps; ++s) {
       const auto start = rope_common::resampleToState(rope_common::randomBSplineRope(rng, rope));
       const auto goal = rope_common::resampleToState(rope_common::randomBSplineRope(rng, rope));
       t_mppi.push_back(time_of([&] { rollouts_mppi = mppi.plan(start, goal, model).rollouts; }));
-      t_shooting.push_back(time_of([&] { rollouts_shooting = shooting.plan(start, goal, model).rollouts; }));
-      t_greedy.push_back(time_of([&] { rope_mpc::greedyPlan(start, goal, params.candidates.max_action_m); }));
+      t_shooting.push_back(
+          time_of([&] { rollouts_shooting = shooting.plan(start, goal, model).rollouts; }));
+      t_greedy.push_back(
+          time_of([&] { rope_mpc::greedyPlan(start, goal, params.candidates.max_action_m); }));
       std::cerr << "bench_planning: step " << s + 1 << "/" << steps << ": MPPI " << std::fixed
-                << std::setprecision(3) << t_mppi.back() << " s, random shooting " << t_shooting.back()
-                << " s\n";
+                << std::setprecision(3) << t_mppi.back() << " s, random shooting "
+                << t_shooting.back() << " s\n";
     }
   } catch (const std::exception& error) {
     std::cerr << "bench_planning: " << error.what() << "\n";
@@ -94,19 +101,22 @@ int main(int argc, char** argv) {
   std::ostringstream out;
   out << std::setprecision(4);
   if (json) {
-    out << "{\"steps\": " << steps << ", \"mppi_median_s\": " << m << ", \"mppi_max_s\": "
-        << *std::max_element(t_mppi.begin(), t_mppi.end()) << ", \"mppi_rollouts\": " << rollouts_mppi
-        << ", \"random_shooting_median_s\": " << median(t_shooting) << ", \"random_shooting_rollouts\": "
-        << rollouts_shooting << ", \"greedy_median_s\": " << median(t_greedy) << ", \"budget_s\": "
-        << budget_s << ", \"mppi_fraction_of_budget\": " << m / budget_s << "}\n";
+    out << "{\"steps\": " << steps << ", \"mppi_median_s\": " << m
+        << ", \"mppi_max_s\": " << *std::max_element(t_mppi.begin(), t_mppi.end())
+        << ", \"mppi_rollouts\": " << rollouts_mppi
+        << ", \"random_shooting_median_s\": " << median(t_shooting)
+        << ", \"random_shooting_rollouts\": " << rollouts_shooting
+        << ", \"greedy_median_s\": " << median(t_greedy) << ", \"budget_s\": " << budget_s
+        << ", \"mppi_fraction_of_budget\": " << m / budget_s << "}\n";
   } else {
     out << "policy            median [s]   max [s]   rollouts per step\n"
-        << "MPPI              " << m << "   " << *std::max_element(t_mppi.begin(), t_mppi.end()) << "   "
-        << rollouts_mppi << "\n"
+        << "MPPI              " << m << "   " << *std::max_element(t_mppi.begin(), t_mppi.end())
+        << "   " << rollouts_mppi << "\n"
         << "random shooting   " << median(t_shooting) << "   "
-        << *std::max_element(t_shooting.begin(), t_shooting.end()) << "   " << rollouts_shooting << "\n"
-        << "greedy            " << median(t_greedy) << "   " << *std::max_element(t_greedy.begin(), t_greedy.end())
-        << "   0\n"
+        << *std::max_element(t_shooting.begin(), t_shooting.end()) << "   " << rollouts_shooting
+        << "\n"
+        << "greedy            " << median(t_greedy) << "   "
+        << *std::max_element(t_greedy.begin(), t_greedy.end()) << "   0\n"
         << "MPPI median / budget " << budget_s << " s: " << m / budget_s << "\n";
   }
   std::cout << out.str();

@@ -22,8 +22,10 @@ int main(int argc, char** argv) {
   double base_x = -0.5, base_y = 0.0, base_yaw = 0.0;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
-    double* target = arg == "--base-x" ? &base_x : arg == "--base-y" ? &base_y
-                     : arg == "--base-yaw" ? &base_yaw : nullptr;
+    double* target = arg == "--base-x"     ? &base_x
+                     : arg == "--base-y"   ? &base_y
+                     : arg == "--base-yaw" ? &base_yaw
+                                           : nullptr;
     if (!target || i + 1 >= argc) {
       std::cerr << "usage: reachable_points [--base-x M] [--base-y M] [--base-yaw RAD] < POINTS\n"
                 << "unknown or incomplete argument '" << arg << "'\n";
