@@ -7,7 +7,10 @@ import pathlib
 import re
 import xml.etree.ElementTree as ElementTree
 
+import pytest
 import yaml
+
+pytestmark = pytest.mark.unit  # no catkin build needed (conftest.py)
 
 PACKAGE = pathlib.Path(__file__).resolve().parents[1]
 

@@ -7,6 +7,8 @@ import pytest
 
 from rope_bringup import layouts
 
+pytestmark = pytest.mark.unit  # no catkin build needed (conftest.py)
+
 
 def _line(n=65, length=1.0):
     return np.stack([np.linspace(0.0, length, n), np.zeros(n)], axis=1)

@@ -6,6 +6,8 @@ import pytest
 
 from rope_common import overlays
 
+pytestmark = pytest.mark.unit  # no catkin build needed (conftest.py)
+
 
 def test_canvas_points_map_pixel_centres_onto_the_enlarged_canvas():
     points = np.array([[0.0, 0.0], [10.0, 3.0]])

@@ -6,6 +6,8 @@ import torch
 
 from rope_common.topdown_camera import TopDownCamera
 
+pytestmark = pytest.mark.unit  # no catkin build needed (conftest.py)
+
 
 def test_known_points():
     camera = TopDownCamera(1.12, 224)

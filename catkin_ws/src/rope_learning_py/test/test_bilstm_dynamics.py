@@ -15,6 +15,8 @@ from rope_learning.dynamics.features import (
     random_planar_transform,
 )
 
+pytestmark = pytest.mark.unit  # no catkin build needed (conftest.py)
+
 
 def random_rope(batch: int, seed: int) -> torch.Tensor:
     g = torch.Generator().manual_seed(seed)

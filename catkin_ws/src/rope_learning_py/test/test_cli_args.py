@@ -6,6 +6,8 @@ import pytest
 
 from rope_learning.training.cli import named_paths
 
+pytestmark = pytest.mark.unit  # no catkin build needed (conftest.py)
+
 
 def parser() -> argparse.ArgumentParser:
     return argparse.ArgumentParser(prog="tool")

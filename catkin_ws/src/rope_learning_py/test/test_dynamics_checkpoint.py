@@ -11,6 +11,8 @@ from rope_learning.dynamics.models import (
 )
 from rope_learning.training.checkpoints import CheckpointError, save_checkpoint
 
+pytestmark = pytest.mark.unit  # no catkin build needed (conftest.py)
+
 
 def inputs():
     s = torch.linspace(-0.4, 0.4, 65)

@@ -1,6 +1,7 @@
 """Rollouts, deviations and the planner's cost."""
 
 import numpy as np
+import pytest
 import torch
 
 from rope_learning.dynamics.baselines import IdentityDynamics
@@ -12,6 +13,8 @@ from rope_learning.dynamics.rollout import (
     rollout,
     rollout_costs,
 )
+
+pytestmark = pytest.mark.unit  # no catkin build needed (conftest.py)
 
 
 def line(offset=0.0):

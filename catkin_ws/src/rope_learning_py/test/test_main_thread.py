@@ -7,6 +7,8 @@ import pytest
 
 from rope_learning.main_thread import MainThreadWorker, WorkerStoppedError
 
+pytestmark = pytest.mark.unit  # no catkin build needed (conftest.py)
+
 
 def serve_while(worker: MainThreadWorker, clients: list[threading.Thread]) -> None:
     for client in clients:

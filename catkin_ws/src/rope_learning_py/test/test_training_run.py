@@ -9,6 +9,8 @@ import torch
 from rope_learning.training.checkpoints import CheckpointError, save_checkpoint
 from rope_learning.training.run import resume_run
 
+pytestmark = pytest.mark.unit  # no catkin build needed (conftest.py)
+
 
 @dataclasses.dataclass
 class Options:

@@ -1,0 +1,69 @@
+"""Fixtures of the perception tool tests (test_perception_tools.py, test_perception_cli.py): a
+tiny dataset made by the real simulator and a tiny network trained on it once per session."""
+
+import pytest
+
+from rope_common.testing import rosrun
+
+TINY_CONFIG = """
+model:
+  kind: coarse_to_fine
+  preset: cpu
+  widths: [4, 4, 8, 8, 8]
+  coarse_hidden: [32]
+  refine_hidden: [16]
+training:
+  epochs: 2
+  batch_size: 8
+  learning_rate: 0.001
+  validation_shards: 1
+  refine_teacher_sigma_m: 0.03
+"""
+
+
+@pytest.fixture(scope="session")
+def perception_data(tmp_path_factory):
+    out = tmp_path_factory.mktemp("perc") / "tiny.h5"
+    result = rosrun(
+        "panda_bullet_sim",
+        "generate_dataset",
+        "--kind",
+        "perception",
+        "--count",
+        24,
+        "--shard-size",
+        12,
+        "--seed",
+        7,
+        "--out",
+        out,
+    )
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+@pytest.fixture(scope="session")
+def perception_run(perception_data, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("perception_run")
+    config = folder / "tiny.yaml"
+    config.write_text(TINY_CONFIG)
+    out = folder / "tiny" / "checkpoint.pt"  # in the run folder, with checkpoint.png, card.json
+    result = rosrun(
+        "rope_learning_py",
+        "train_perception",
+        "--config",
+        config,
+        "--data",
+        perception_data,
+        "--out",
+        out.parent,
+        "--quiet",
+    )
+    assert result.returncode == 0, result.stderr
+    return out, config, result
+
+
+@pytest.fixture(scope="session")
+def tiny_config() -> str:
+    """The YAML of the tiny network (model and training sections)."""
+    return TINY_CONFIG
