@@ -26,11 +26,6 @@ for package in ("rope_common", "rope_learning_py", "rope_bringup"):
 UNIT_MARKS = ("pytestmark = pytest.mark.unit", "@pytest.mark.unit")
 
 
-def pytest_configure(config):
-    config.addinivalue_line("markers", "unit: needs no catkin build, master or rosrun")
-    config.addinivalue_line("markers", "integration: needs the catkin build (set by conftest)")
-
-
 def pytest_ignore_collect(collection_path, config):
     if config.getoption("markexpr") != "unit":
         return None

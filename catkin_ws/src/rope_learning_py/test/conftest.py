@@ -1,9 +1,8 @@
 """Fixtures of the perception tool tests (test_perception_tools.py, test_perception_cli.py): a
-tiny dataset made by the real simulator and a tiny network trained on it once per session."""
+tiny dataset made by the real simulator and a tiny network trained on it once per session. The
+unit tier (conftest.py at the root) imports this file too: the build is imported in the fixtures."""
 
 import pytest
-
-from rope_common.testing import rosrun
 
 TINY_CONFIG = """
 model:
@@ -23,6 +22,8 @@ training:
 
 @pytest.fixture(scope="session")
 def perception_data(tmp_path_factory):
+    from rope_common.testing import rosrun  # noqa: PLC0415 (the catkin build)
+
     out = tmp_path_factory.mktemp("perc") / "tiny.h5"
     result = rosrun(
         "panda_bullet_sim",
@@ -44,6 +45,8 @@ def perception_data(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def perception_run(perception_data, tmp_path_factory):
+    from rope_common.testing import rosrun  # noqa: PLC0415 (the catkin build)
+
     folder = tmp_path_factory.mktemp("perception_run")
     config = folder / "tiny.yaml"
     config.write_text(TINY_CONFIG)
