@@ -32,7 +32,7 @@ dynamics_server:
   threads: 0              # torch's default (every core): the planner waits for each rollout
   # Beside other heavy CPU work (a training run) use 1, or start the stack with
   # OMP_WAIT_POLICY=PASSIVE: spinning OpenMP threads made a planning step 40 s instead of 1.5 s
-  # (rope_mpc README, "Beside other CPU work").
+  # (results/planning, "Beside other CPU work").
 
 mppi_node:
   a_max_m: 0.03

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The dynamics results of this package's README, end to end and resumable (every step continues
+# The dynamics results of results/dynamics, end to end and resumable (every step continues
 # where an interrupted run stopped): datasets, the shipped bi-LSTM, the baselines trained the same
 # way, the evaluation on held-out sequences, the data-efficiency study and the benchmark.
 #

@@ -58,7 +58,7 @@ rosrun rope_learning_py eval_photo_perception --photos "$photos" --split heldout
 rosrun rope_learning_py export_checkpoint --kind perception --model "$runs/perception_real_cpu" \
   --out models --name perception_real_cpu
 # The ablation again from twice as long a pretraining (10 epochs, cosine over the 10), with a
-# variant rendering the loss at sigma 4 px: runs/finetune_e10/, the README's second table.
+# variant rendering the loss at sigma 4 px: runs/finetune_e10/, results/finetuning's second table.
 pre=runs/perception/perception_cpu_appearance_e10/checkpoint.pt
 runs=runs/finetune_e10
 mkdir -p "$runs"

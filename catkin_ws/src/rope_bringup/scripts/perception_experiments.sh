@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduces the shipped perception models and the README's table: data, training (resumable:
+# Reproduces the shipped perception models and results/perception's tables: data, training (resumable:
 # run it again after an interruption), evaluation on fresh test images.
 #   rosrun rope_bringup perception_experiments.sh   (after source scripts/env.sh; works in the repository root)
 set -euo pipefail

@@ -1,5 +1,5 @@
 # train_perception --config, phase 2 after models/perception_cpu.pt (measured, not shipped: see
-# rope_learning_py's README, "Tracking mode"): from the phase-1 weights (--init-checkpoint,
+# results/perception, "Tracking mode"): from the phase-1 weights (--init,
 # perception_cpu.yaml), the refinement steps are also trained from the
 # true chain moved by up to 6 cm (refine_teacher_sigma_m), besides the coarse head's own chain, so
 # that they correct a coarse chain they are given (the tracking mode) instead of undoing the

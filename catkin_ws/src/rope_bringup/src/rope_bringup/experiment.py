@@ -16,7 +16,7 @@ Pairs, for each pair i seeds s tried in turn from S + 1000 i:
 - ``--layout bspline``: the start is the rope sim_node lays for seed s (a b-spline through 6
   random control points), its goal a b-spline near it: the start's control points each moved by
   up to ``--goal-radius-m``, drawn from seed s + 500000. Such ropes mostly cross or touch
-  themselves, which no top-down estimate can untangle (rope_mpc README).
+  themselves, which no top-down estimate can untangle (results/planning).
 
 Each trial runs until the planner's estimate is within ``--goal-tolerance-m`` of the goal
 (default 1 cm, half the 2 cm that L(60) is judged by: the estimate is 1-3 cm off the rope, and a

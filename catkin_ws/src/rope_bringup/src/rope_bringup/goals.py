@@ -10,7 +10,7 @@ over the image's 8 symmetries; --refine adds the image-loss refinement. Measured
 test renders (seed 2001), mean deviation from the true rope: 2.7 cm (8 symmetries), 3.2 cm (one
 pass), 4.4 cm with the refinement after either: the refinement fits the rope's outline better
 (outline distance, median 9.4 -> 3.9 mm) but slides the points along it, and the planner's cost
-compares points (rope_learning_py README, "Test-time symmetries"). For photos of another rope use
+compares points (results/perception, "Test-time symmetries"). For photos of another rope use
 the finetuned checkpoint with --refine.
 
 A state file is JSON with ``points_m``: 65 [x, y] pairs in metres, frame ``table`` (what

@@ -33,7 +33,7 @@ class FinetuneOptions:
     # passes of training, and no recalibration after an epoch (the batch_norm mode then changes
     # nothing). Tried because recalibrating on the 630 training frames cost the recoloured
     # pretraining 28 % of its test RMS; frozen, the weights drift from the statistics and it was
-    # worse still (README, the ablation from the recoloured pretraining).
+    # worse still (results/finetuning, the ablation from the recoloured pretraining).
     freeze_batch_norm: bool = False
     grad_clip: float = 5.0
     seed: int = 0

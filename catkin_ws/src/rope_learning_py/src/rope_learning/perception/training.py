@@ -243,7 +243,7 @@ def train_perception(
         if full_config(source["config"]) != full_config(model_config):
             raise CheckpointError(
                 f"checkpoint {init_checkpoint} has config {source['config']}, this run "
-                f"{model_config}: --init-checkpoint needs the same network"
+                f"{model_config}: --init needs the same network"
             )
         load_weights(init_checkpoint, model, source["state_dict"])
         log(f"weights from {init_checkpoint}")
