@@ -102,6 +102,24 @@ def contact_sheet(
     cv2.imwrite(out_path, np.concatenate(tiles, axis=1))
 
 
+def trial_arguments(out: pathlib.Path, start_seed: int, steps: int) -> list[str]:
+    """``python -m`` arguments of the demo's trial: run_trial toward ``out/goal.json``."""
+    return [
+        "rope_bringup.trial_runner",
+        *("--start-seed", str(start_seed), "--goal-state", str(out / "goal.json")),
+        *("--steps", str(steps), "--bag", str(out / "trial.bag")),
+    ]
+
+
+def analysis_arguments(out: pathlib.Path) -> list[str]:
+    """``python -m`` arguments of the demo's L(t): analyze_trials on its bag."""
+    return [
+        "rope_bringup.trial_analysis",
+        str(out / "trial.bag"),
+        *("--csv", str(out / "l_of_t.csv"), "--plot", str(out / "l_of_t.png")),
+    ]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="demo", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", required=True)
@@ -134,23 +152,13 @@ def main(argv: list[str] | None = None) -> int:
         file=sys.stderr,
     )
 
-    command = [
-        sys.executable,
-        "-m",
-        "rope_bringup.trial_runner",
-        "run",
-        "--start-seed",
-        str(args.start_seed),
-    ]
-    command += ["--goal-state", str(out / "goal.json"), "--steps", str(args.steps)]
-    command += ["--bag", str(out / "trial.bag")]
-    trial = subprocess.run(command)
+    trial = subprocess.run(
+        [sys.executable, "-m", *trial_arguments(out, args.start_seed, args.steps)]
+    )
     if not (out / "trial.bag").exists():
         print("demo: the trial recorded no bag", file=sys.stderr)
         return 1
-    analyze = [sys.executable, "-m", "rope_bringup.trial_analysis", str(out / "trial.bag")]
-    analyze += ["--csv", str(out / "l_of_t.csv"), "--plot", str(out / "l_of_t.png")]
-    if subprocess.run(analyze).returncode != 0:
+    if subprocess.run([sys.executable, "-m", *analysis_arguments(out)]).returncode != 0:
         return 1
     contact_sheet(
         str(out / "trial.bag"), goal_image, goal_points, camera, str(out / "contact_sheet.png")

@@ -208,13 +208,18 @@ def summary(curves: list[TrialCurve]) -> dict:
     }
 
 
-def analyze_main(argv: list[str] | None = None) -> int:
+def analyze_parser() -> argparse.ArgumentParser:
+    """analyze_trials's arguments."""
     parser = argparse.ArgumentParser(prog="analyze_trials", description="L(t) of recorded trials")
     parser.add_argument("bags", nargs="+")
     parser.add_argument("--csv", default="trials.csv")
     parser.add_argument("--plot", default="trials.png")
     parser.add_argument("--json", action="store_true", help="print a JSON summary line")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def analyze_main(argv: list[str] | None = None) -> int:
+    args = analyze_parser().parse_args(argv)
     try:
         curves = [analyze_bag(b) for b in args.bags]
     except TrialError as error:

@@ -68,7 +68,8 @@ class TrialRecorder:
                 self.bag.close()
 
 
-def run_main(argv: list[str] | None = None) -> int:
+def run_parser() -> argparse.ArgumentParser:
+    """run_trial's arguments."""
     parser = argparse.ArgumentParser(prog="run_trial", description="one recorded closed-loop trial")
     start = parser.add_mutually_exclusive_group(required=True)
     start.add_argument("--start-seed", type=int)
@@ -91,7 +92,11 @@ def run_main(argv: list[str] | None = None) -> int:
         help="set /mppi_node/goal_tolerance_m for this trial: done when the estimate is closer",
     )
     parser.add_argument("--quiet", action="store_true")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def run_main(argv: list[str] | None = None) -> int:
+    args = run_parser().parse_args(argv)
     if args.steps < 0:
         print(f"run_trial: --steps is {args.steps}, expected >= 0", file=sys.stderr)
         return 2
