@@ -81,3 +81,58 @@ def test_other_options_are_refused_unless_ignored(tmp_path):
     with pytest.raises(CheckpointError):
         resume(path, Options(epochs=8))
     assert resume(path, Options(epochs=8), ignore=frozenset({"epochs"}))[1] == 2
+
+
+@dataclasses.dataclass
+class FitOptions:
+    epochs: int = 3
+    seed: int = 5
+
+
+def test_fit_run_trains_every_epoch_once_and_resumes_after_the_last(tmp_path):
+    from rope_learning.training.fit import FitRun, epoch_generator  # noqa: PLC0415
+
+    out = tmp_path / "run.pt"
+    seen, plotted = [], []
+
+    def run(epochs: int) -> list[dict]:
+        model = torch.nn.Linear(2, 2)
+        optimizer = torch.optim.SGD(model.parameters(), lr=0.1)
+        fit = FitRun(out, "test", {"width": 2}, FitOptions(epochs=epochs), model, optimizer, str)
+
+        def train_epoch(epoch: int, generator: torch.Generator) -> dict:
+            seen.append((epoch, torch.rand(1, generator=generator).item()))
+            return {"epoch_s": 0.0, "loss": float(epoch)}
+
+        return fit.fit(
+            train_epoch,
+            lambda metrics: f"epoch {metrics['epoch']}",
+            lambda history, path: plotted.append((len(history), path.suffix)),
+            lambda: {"data": {"n": 1}},
+        )
+
+    first = run(2)
+    assert [h["epoch"] for h in first] == [1, 2] and plotted == [(1, ".png"), (2, ".png")]
+    payload = torch.load(out, weights_only=True)
+    assert payload["epoch"] == 2 and payload["data"] == {"n": 1} and "optimizer" in payload
+    # the same run for 3 epochs would be refused (another options); 2 again trains nothing
+    with pytest.raises(CheckpointError, match="was made with config"):
+        run(3)
+    assert [h["epoch"] for h in run(2)] == [1, 2]
+    assert [epoch for epoch, _ in seen] == [0, 1]
+    # each epoch's generator is the run's seed and the epoch: the same after a resume
+    assert seen[1][1] == torch.rand(1, generator=epoch_generator(5, 1)).item()
+
+
+def test_load_init_weights_takes_the_same_network_and_refuses_another(tmp_path):
+    from rope_learning.training.checkpoints import load_init_weights  # noqa: PLC0415
+
+    source = torch.nn.Linear(2, 2)
+    save_checkpoint(tmp_path / "a.pt", "test", {"width": 2}, source, {})
+    target = torch.nn.Linear(2, 2)
+    load_init_weights(tmp_path / "a.pt", "test", target, {"width": 2})
+    assert torch.equal(target.weight, source.weight)
+    with pytest.raises(CheckpointError, match="has config \\{'width': 2\\}, this run has"):
+        load_init_weights(tmp_path / "a.pt", "test", target, {"width": 3})
+    # compared after the normalisation a tool gives (its defaults filled in, say)
+    load_init_weights(tmp_path / "a.pt", "test", target, {"width": 3}, lambda config: {})

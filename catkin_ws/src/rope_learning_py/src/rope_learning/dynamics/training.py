@@ -31,11 +31,8 @@ from rope_learning.dynamics.data import (
 from rope_learning.dynamics.features import apply_planar_transform, random_planar_transform
 from rope_learning.dynamics.models import CHECKPOINT_KIND, build_dynamics_model
 from rope_learning.dynamics.rollout import deviations, rollout
-from rope_learning.training.checkpoints import (
-    CheckpointError,
-    load_weights,
-    read_checkpoint,
-)
+from rope_learning.training.checkpoints import load_init_weights
+from rope_learning.training.curves import curve_figure, epochs_of, plot_training_loss, save_curves
 from rope_learning.training.fit import FitRun, progress_bar, set_learning_rate
 from rope_learning.training.run import options_from_dict
 
@@ -149,17 +146,9 @@ def validate(
 
 
 def plot_history(history: list[dict[str, float]], path: pathlib.Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    epochs = [h["epoch"] for h in history]
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    ax[0].plot(epochs, [h["train_loss"] for h in history], "o-")
-    ax[0].set_yscale("log")
-    ax[0].set_xlabel("epoch")
-    ax[0].set_ylabel("training loss")
+    fig, ax = curve_figure(2)
+    plot_training_loss(ax[0], history, "training loss")
+    epochs = epochs_of(history)
     ax[1].plot(epochs, [1000 * h["val_one_step_avg_dev_m"] for h in history], "o-", label="1 step")
     key = next((k for k in history[-1] if k.startswith("val_rollout_")), None)
     if key:
@@ -172,12 +161,7 @@ def plot_history(history: list[dict[str, float]], path: pathlib.Path, title: str
     ax[1].set_xlabel("epoch")
     ax[1].set_ylabel("validation average deviation (mm)")
     ax[1].legend()
-    for a in ax:
-        a.grid(alpha=0.3)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_curves(fig, ax, path, title)
 
 
 def train_dynamics(
@@ -212,13 +196,7 @@ def train_dynamics(
         val_data = train_data
     model = build_dynamics_model(model_config)
     if init_path is not None:
-        init = read_checkpoint(init_path, CHECKPOINT_KIND)
-        if init["config"] != model_config:
-            raise CheckpointError(
-                f"--init checkpoint {init_path} has config {init['config']}, this run has "
-                f"{model_config}"
-            )
-        load_weights(init_path, model, init["state_dict"])
+        load_init_weights(init_path, CHECKPOINT_KIND, model, model_config)
         log(f"starting from the weights of {init_path}")
     model = model.to(dev)
     parameters = list(model.parameters())
@@ -228,15 +206,7 @@ def train_dynamics(
         parameters, lr=options.learning_rate, weight_decay=options.weight_decay
     )
     run = FitRun(
-        out_path,
-        CHECKPOINT_KIND,
-        model_config,
-        options,
-        model,
-        optimizer,
-        options.epochs,
-        log,
-        resume=resume,
+        out_path, CHECKPOINT_KIND, model_config, options, model, optimizer, log, resume=resume
     )
     windows = train_data.windows(options.rollout_steps)
     whole_batches = len(windows) // options.batch_size if options.compile else None

@@ -58,20 +58,16 @@ from rope_learning.perception.inference import CHECKPOINT_KIND, predict
 from rope_learning.perception.metrics import perception_metrics
 from rope_learning.perception.model import PerceptionNet, normalize_images
 from rope_learning.perception.training import recalibrate_batch_norm
+from rope_learning.training.curves import curve_figure, epochs_of, save_curves
 from rope_learning.training.fit import FitRun, progress_bar
 
 
 def plot_finetune_history(history: list[dict[str, float]], path: pathlib.Path, title: str) -> None:
     """Effective samples, their mean image loss and the threshold per epoch (the threshold's
     relaxations show as stairs), and the validation RMS where there is one."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    epochs = [h["epoch"] for h in history]
+    epochs = epochs_of(history)
     has_val = any("val_rms_m" in h for h in history)
-    fig, ax = plt.subplots(1, 3 if has_val else 2, figsize=(14 if has_val else 10, 4))
+    fig, ax = curve_figure(3 if has_val else 2, (14, 4) if has_val else (10, 4))
     ax[0].step(epochs, [h["effective"] for h in history], where="mid", label="effective samples")
     ax[0].step(epochs, [h["below"] for h in history], where="mid", label="below the threshold")
     ax[0].set_xlabel("epoch")
@@ -88,12 +84,7 @@ def plot_finetune_history(history: list[dict[str, float]], path: pathlib.Path, t
         ax[2].plot(epochs, [1000 * h.get("val_rms_m", float("nan")) for h in history], "o-")
         ax[2].set_xlabel("epoch")
         ax[2].set_ylabel("validation RMS against the truth (mm)")
-    for a in ax:
-        a.grid(alpha=0.3)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_curves(fig, ax, path, title)
 
 
 def finetune_perception(
@@ -122,6 +113,8 @@ def finetune_perception(
     if options.mode == "curriculum_temporal" and not any(len(u) == 2 for u in train.units):
         log("finetune: no pairs in the training data: the temporal term never applies")
     optimizer = torch.optim.Adam(model.parameters(), lr=options.learning_rate)
+    # The learning rate is constant, so more epochs continue a run rather than change it: the epoch
+    # count is left out of what a resume must match.
     run = FitRun(
         out_path,
         CHECKPOINT_KIND,
@@ -129,11 +122,8 @@ def finetune_perception(
         options,
         model,
         optimizer,
-        options.epochs,
         log,
         resume=resume,
-        # The learning rate is constant, so more epochs continue a run rather than change it: the
-        # epoch count is left out of what a resume must match.
         ignore=frozenset({"epochs"}),
     )
     history = run.history

@@ -42,11 +42,8 @@ from rope_learning.perception.model import (
     load_backbone_weights,
     normalize_images,
 )
-from rope_learning.training.checkpoints import (
-    CheckpointError,
-    load_weights,
-    read_checkpoint,
-)
+from rope_learning.training.checkpoints import load_init_weights
+from rope_learning.training.curves import curve_figure, epochs_of, plot_training_loss, save_curves
 from rope_learning.training.fit import FitRun, progress_bar, set_learning_rate
 from rope_learning.training.run import options_from_dict
 
@@ -123,17 +120,9 @@ def recalibrate_batch_norm(
 
 
 def plot_history(history: list[dict[str, float]], path: pathlib.Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    epochs = [h["epoch"] for h in history]
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    ax[0].plot(epochs, [h["train_loss"] for h in history], "o-")
-    ax[0].set_yscale("log")
-    ax[0].set_xlabel("epoch")
-    ax[0].set_ylabel("training loss (normalised units^2)")
+    fig, ax = curve_figure(2)
+    plot_training_loss(ax[0], history, "training loss (normalised units^2)")
+    epochs = epochs_of(history)
     ax[1].plot(epochs, [1000 * h["val_rms_m"] for h in history], "o-", label="validation RMS")
     ax[1].plot(
         epochs, [1000 * h["train_rms_m"] for h in history], "s--", label="training RMS (subset)"
@@ -142,12 +131,7 @@ def plot_history(history: list[dict[str, float]], path: pathlib.Path, title: str
     ax[1].set_ylabel("point error RMS (mm)")
     ax[1].set_yscale("log")
     ax[1].legend()
-    for a in ax:
-        a.grid(alpha=0.3, which="both")
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_curves(fig, ax, path, title, grid="both")
 
 
 def training_step(
@@ -239,13 +223,7 @@ def train_perception(
         loaded = load_backbone_weights(model, backbone_weights)
         log(f"backbone weights from {backbone_weights}: {len(loaded)} tensors")
     if init_checkpoint:
-        source = read_checkpoint(init_checkpoint, CHECKPOINT_KIND)
-        if full_config(source["config"]) != full_config(model_config):
-            raise CheckpointError(
-                f"checkpoint {init_checkpoint} has config {source['config']}, this run "
-                f"{model_config}: --init needs the same network"
-            )
-        load_weights(init_checkpoint, model, source["state_dict"])
+        load_init_weights(init_checkpoint, CHECKPOINT_KIND, model, model_config, full_config)
         log(f"weights from {init_checkpoint}")
     model = model.to(dev)
     if options.channels_last:
@@ -261,7 +239,6 @@ def train_perception(
         options,
         model,
         optimizer,
-        options.epochs,
         log,
         resume=resume,
         ignore=frozenset({"channels_last"}),

@@ -99,6 +99,25 @@ def load_weights(path: str | pathlib.Path, model: torch.nn.Module, state_dict: d
     model.load_state_dict(state_dict)
 
 
+def load_init_weights(
+    path: str | pathlib.Path,
+    kind: str,
+    model: torch.nn.Module,
+    model_config: dict[str, Any],
+    normalise=lambda config: config,
+) -> None:
+    """Starts ``model`` from the weights of the checkpoint at ``path`` (a training tool's
+    ``--init``); a checkpoint of another config (compared after ``normalise``) is a
+    CheckpointError naming both."""
+    source = read_checkpoint(path, kind)
+    if normalise(source["config"]) != normalise(model_config):
+        raise CheckpointError(
+            f"--init checkpoint {path} has config {source['config']}, this run has "
+            f"{model_config}: it needs the same network"
+        )
+    load_weights(path, model, source["state_dict"])
+
+
 def export_checkpoint(source: str | pathlib.Path, target: str | pathlib.Path, kind: str) -> int:
     """Writes ``target``: the checkpoint ``source`` without what only resuming needs (the
     optimizer state), for shipping under models/. Returns the bytes written."""

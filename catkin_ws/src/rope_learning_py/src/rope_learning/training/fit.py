@@ -2,7 +2,7 @@
 epoch, train it, log it, rewrite the checkpoint and the curves after it.
 
     run = FitRun(out_path, "perception", model_config, options, model, optimizer, log)
-    history = run.fit(epochs, train_epoch, describe, plot, checkpoint_extra)
+    history = run.fit(train_epoch, describe, plot, checkpoint_extra)
 
 ``train_epoch(epoch, generator)`` trains one epoch and returns its metrics (with ``epoch_s``, the
 seconds the tool counts as the epoch's); ``describe(metrics)`` is the epoch's log line;
@@ -46,8 +46,9 @@ def progress_bar(steps: int, label: str, show: bool, mininterval: float = 5.0) -
 
 
 class FitRun:
-    """One training run writing ``out_path``: ``history`` and ``start_epoch`` say where a resumed
-    run left off (before ``fit``), so that a tool can restore its own state from the history."""
+    """One training run writing ``out_path`` for ``options.epochs`` epochs: ``history`` and
+    ``start_epoch`` say where a resumed run left off (before ``fit``), so that a tool can restore
+    its own state from the history."""
 
     def __init__(
         self,
@@ -57,7 +58,6 @@ class FitRun:
         options: Any,
         model: torch.nn.Module,
         optimizer: torch.optim.Optimizer,
-        total_epochs: int,
         log: Callable[[str], None] = print,
         resume: bool = True,
         ignore: frozenset[str] = frozenset(),
@@ -68,7 +68,7 @@ class FitRun:
         self.options = options
         self.model = model
         self.optimizer = optimizer
-        self.total_epochs = total_epochs
+        self.total_epochs = int(options.epochs)
         self.log = log
         self.history, self.start_epoch = resume_run(
             self.out_path,
@@ -77,7 +77,7 @@ class FitRun:
             options,
             model,
             optimizer,
-            total_epochs,
+            self.total_epochs,
             log,
             resume=resume,
             ignore=ignore,
