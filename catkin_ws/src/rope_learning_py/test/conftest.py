@@ -45,25 +45,37 @@ def perception_data(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def perception_run(perception_data, tmp_path_factory):
-    from rope_common.testing import rosrun  # noqa: PLC0415 (the catkin build)
-
     folder = tmp_path_factory.mktemp("perception_run")
     config = folder / "tiny.yaml"
     config.write_text(TINY_CONFIG)
     out = folder / "tiny" / "checkpoint.pt"  # in the run folder, with checkpoint.png, card.json
-    result = rosrun(
+    result = train_perception(config, perception_data, out.parent)
+    assert result.returncode == 0, result.stderr
+    return out, config, result
+
+
+def train_perception(config, data, run, *extra):
+    """rosrun train_perception --config CONFIG --data DATA --out RUN --quiet EXTRA..."""
+    from rope_common.testing import rosrun  # noqa: PLC0415 (the catkin build)
+
+    return rosrun(
         "rope_learning_py",
         "train_perception",
         "--config",
         config,
         "--data",
-        perception_data,
+        data,
         "--out",
-        out.parent,
+        run,
         "--quiet",
+        *extra,
     )
-    assert result.returncode == 0, result.stderr
-    return out, config, result
+
+
+@pytest.fixture(scope="session")
+def train_tool():
+    """train_perception on the command line, as a function (see ``train_perception``)."""
+    return train_perception
 
 
 @pytest.fixture(scope="session")

@@ -65,7 +65,9 @@ def test_distance_loss_and_aux_head_train_and_bad_values_are_refused(perception_
         )
 
 
-def test_training_writes_checkpoint_curves_and_card_and_resumes(perception_run, perception_data):
+def test_training_writes_checkpoint_curves_and_card_and_resumes(
+    perception_run, perception_data, train_tool
+):
     out, config, result = perception_run
     assert out.with_suffix(".png").stat().st_size > 1000
     card = json.loads((out.parent / "card.json").read_text())
@@ -82,45 +84,12 @@ def test_training_writes_checkpoint_curves_and_card_and_resumes(perception_run, 
     assert card["checkpoint"] == "checkpoint.pt"
     payload = torch.load(out, weights_only=True)
     assert [h["epoch"] for h in payload["history"]] == [1, 2]
-    again = rosrun(
-        "rope_learning_py",
-        "train_perception",
-        "--config",
-        config,
-        "--data",
-        perception_data,
-        "--out",
-        out.parent,
-        "--quiet",
-    )
+    again = train_tool(config, perception_data, out.parent)
     assert again.returncode == 0, again.stderr
     assert "resuming" in again.stdout and "finished all 2 epochs" in again.stdout
-    refused = rosrun(
-        "rope_learning_py",
-        "train_perception",
-        "--config",
-        config,
-        "--data",
-        perception_data,
-        "--out",
-        out.parent,
-        "--learning-rate",
-        0.01,
-        "--quiet",
-    )
+    refused = train_tool(config, perception_data, out.parent, "--learning-rate", 0.01)
     assert refused.returncode == 1 and "remove the file or pass another --out" in refused.stderr
-    summary = rosrun(
-        "rope_learning_py",
-        "train_perception",
-        "--config",
-        config,
-        "--data",
-        perception_data,
-        "--out",
-        out.parent,
-        "--quiet",
-        "--json",
-    )
+    summary = train_tool(config, perception_data, out.parent, "--json")
     assert summary.returncode == 0, summary.stderr
     assert json.loads(summary.stdout)["epoch"] == 2  # one line: the final metrics
 
