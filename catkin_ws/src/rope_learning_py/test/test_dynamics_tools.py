@@ -197,3 +197,18 @@ def test_bench_reports_network_and_simulator_side_by_side(trained):
     assert m["rollout_k990_t10_s"] > 0 and m["speedup_vs_simulator_batch_1000"] > 0
     new, main = m["rollout_k990_t10_new_thread_s"], m["rollout_k990_t10_via_main_thread_s"]
     assert new > 0 and main > 0 and math.isclose(m["new_thread_over_main_thread"], new / main)
+
+
+def test_data_efficiency_prints_one_json_line_and_writes_its_files(dataset, tmp_path):
+    args = ["--data", dataset, "--test", dataset, "--out", tmp_path / "eff", "--json"]
+    small = ["--architectures", "mlp", "--fractions", 100, "--epochs", 1, "--steps-per-epoch", 2]
+    result = rosrun("rope_learning_py", "dynamics_data_efficiency", *args, *small)
+    assert result.returncode == 0, result.stderr
+    (line,) = result.stdout.strip().splitlines()  # the progress went to stderr
+    summary = json.loads(line)
+    assert [(r["model"], r["fraction_pct"]) for r in summary["rows"]] == [("mlp", 100.0)]
+    assert (
+        summary["rows"][0]["one_step_avg_dev_m"] > 0 and summary["identity_one_step_avg_dev_m"] > 0
+    )
+    for name in ("data_efficiency.csv", "data_efficiency.png", "mlp_100.pt"):
+        assert (tmp_path / "eff" / name).stat().st_size > 0
