@@ -31,6 +31,7 @@ add_library(${PROJECT_NAME}
   src/camera_renderer.cpp
   src/dataset_generator.cpp
   src/rope_params.cpp
+  src/rope_mechanics.cpp
   src/rope_world.cpp
   src/rope_world_gripper.cpp)
 # The ROS-free library links the ROS-free cores it uses, not ${catkin_LIBRARIES} (roscpp).
@@ -60,7 +61,7 @@ if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
   add_rostest(test/sim_node.test DEPENDENCIES sim_node)
   add_rostest(test/sim_node_stretch.test DEPENDENCIES sim_node)
-  foreach(name rope_params dataset_generator camera_renderer rope_world)
+  foreach(name rope_params dataset_generator camera_renderer rope_world rope_mechanics rope_physics)
     catkin_add_gtest(test_${name} test/test_${name}.cpp)
     target_link_libraries(test_${name} ${PROJECT_NAME} gtest_main)
   endforeach()

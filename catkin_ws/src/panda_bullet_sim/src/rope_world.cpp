@@ -22,6 +22,17 @@ constexpr double kTableThickness = 1.0;   // m
 constexpr double kSdfVoxelM = 0.05;       // m, voxel of that field
 constexpr double kGripperRadius = 0.01;   // m, the gripper body (it collides with nothing)
 constexpr int kStabilityCheckEvery = 10;  // steps
+// Bullet's own coefficients, internal: the physical parameters are in RopeParams.
+// Structural links as stiff as Bullet makes them (kLST), and the position-solver iterations that
+// keep the rope's length within a percent or so under the gripper's pull.
+constexpr double kLinkStiffness = 1.0;
+constexpr int kSolverIterations = 4;
+// Contacts with the static table use the "kinetic" hardness kKHR. Bullet's default 0.1 lets a
+// node sink through the table's margin; 0.3 and more make the rope bounce on it and never settle.
+constexpr double kContactHardness = 0.2;
+// A node this close above its resting height (its radius over the table top) touches the table:
+// Coulomb friction acts on it. Nodes rest up to a few millimetres inside the margin.
+constexpr double kContactBandM = 0.001;
 
 template <typename... Parts>
 std::string join(const Parts&... parts) {
@@ -51,7 +62,7 @@ RopeWorld::RopeWorld(const RopeParams& params) : params_(params) {
   info.m_sparsesdf.Reset();
 
   // A box, not a btStaticPlaneShape: soft bodies collide with a plane unreliably.
-  const double half = params_.workspace_m;  // the table is twice the workspace on each side
+  const double half = params_.table_size_m / 2.0;
   table_shape_ = std::make_unique<btBoxShape>(btVector3(half, half, kTableThickness / 2));
   table_shape_->setMargin(0.001);
   btTransform table_pose;
@@ -60,7 +71,7 @@ RopeWorld::RopeWorld(const RopeParams& params) : params_(params) {
   table_ = std::make_unique<btRigidBody>(
       btRigidBody::btRigidBodyConstructionInfo(0.0, nullptr, table_shape_.get()));
   table_->setWorldTransform(table_pose);
-  table_->setFriction(1.0);  // the rope's friction parameter says it all (see buildRope)
+  table_->setFriction(1.0);  // Bullet's contact friction is off (see buildRope)
   world_->addRigidBody(table_.get());
 
   // The gripper: a kinematic body the grasped node is anchored to; it touches nothing else.
@@ -104,39 +115,33 @@ void RopeWorld::buildRope(const rope_common::Polyline& nodes_xyz) {
     rope_ = nullptr;
   }
   grasped_sim_node_ = -1;
+  clamped_first_ = -1;
+  clamped_last_ = -2;
   const int n = params_.num_nodes;
   std::vector<btVector3> x(n);
-  std::vector<btScalar> m(n, params_.mass_kg / n);
+  masses_ = lumpedNodeMasses(n, params_.linear_density_kg_per_m, params_.length_m);
+  std::vector<btScalar> m(masses_.data(), masses_.data() + n);
   for (int i = 0; i < n; ++i) x[i] = btVector3(nodes_xyz(i, 0), nodes_xyz(i, 1), nodes_xyz(i, 2));
   rope_ = new btSoftBody(&world_->getWorldInfo(), n, x.data(), m.data());
 
-  // Structural links with the rest length of a straight rope of the right length, and bending
-  // links between nodes i and i + 2. The bending links' rest lengths are the shape the rope
-  // lies in (keepShape): a rope on a table stays where it was put. With a straight rest shape
-  // the rope creeps forever, since Bullet's soft-body friction is kinetic only (no stiction).
+  // Structural links only, at the rest length of a straight rope of the right length. Bending
+  // and friction are forces of their own (rope_mechanics.h), applied before every Bullet step.
   const double segment = params_.length_m / (n - 1);
-  rope_->m_materials[0]->m_kLST = params_.linear_stiffness;
+  rope_->m_materials[0]->m_kLST = kLinkStiffness;
   for (int i = 0; i + 1 < n; ++i) rope_->appendLink(i, i + 1);
-  if (params_.bending_stiffness > 0.0) {
-    btSoftBody::Material* bending = rope_->appendMaterial();
-    bending->m_kLST = params_.bending_stiffness;
-    for (int i = 0; i + 2 < n; ++i) rope_->appendLink(i, i + 2, bending);
-  }
-  for (int l = 0; l < rope_->m_links.size(); ++l) {
-    btSoftBody::Link& link = rope_->m_links[l];
-    if (link.m_material == rope_->m_materials[0]) link.m_rl = segment;
-  }
-  keepShape();
+  setLinkRestLengths();
+  const double substep = params_.time_step_s / params_.substeps;
+  bending_ =
+      std::make_unique<BendingStep>(masses_, params_.bending_stiffness_nm2, segment, substep);
   btSoftBody::Config& cfg = rope_->m_cfg;
-  cfg.piterations = params_.solver_iterations;
-  cfg.kDP = params_.damping;
-  // Bullet removes (1 - kDF * table friction) of a contact's sliding per iteration, so a higher
-  // kDF is slipperier; the parameter is stated the intuitive way round.
-  cfg.kDF = 1.0 - params_.friction;
-  // Contacts with the static table use the "kinetic" hardness kKHR. Bullet's default 0.1 lets a
-  // node sink a few millimetres into the margin; 0.3 and more make the rope bounce on the table
-  // and never settle (measured: 0 of 100 actions settled at 0.5, 100 of 100 at 0.1).
-  cfg.kKHR = params_.contact_hardness;
+  cfg.piterations = kSolverIterations;
+  // Bullet scales velocities by (1 - kDP) at each step: the rate damping_per_s over one step.
+  cfg.kDP = 1.0 - std::exp(-params_.damping_per_s * substep);
+  // Bullet's contact friction (kDF times the table's friction) off: Coulomb friction is applied
+  // as a force instead. (Bullet's own removes a share of the sliding at each solver iteration,
+  // whatever the normal force: viscous, with no stiction.)
+  cfg.kDF = 0.0;
+  cfg.kKHR = kContactHardness;
   // Bullet's default anchor hardness: its anchor corrects velocity and position together, and
   // at 1.0 the two overshoot (the grasped node was seen 9 mm under its gripper).
   cfg.kAHR = 0.7;
@@ -147,25 +152,7 @@ void RopeWorld::buildRope(const rope_common::Polyline& nodes_xyz) {
   world_->addSoftBody(rope_);
 }
 
-void RopeWorld::keepShape() {
-  // The rest length of the link from node i to i + 2 keeps the current angle at node i + 1 with
-  // both segments at their rest length: chord / (|segment 1| + |segment 2|) times 2 segments.
-  // Taking the current chord itself would lock in any stretch of the two segments.
-  const double segment = params_.length_m / (params_.num_nodes - 1);
-  for (int l = 0; l < rope_->m_links.size(); ++l) {
-    btSoftBody::Link& link = rope_->m_links[l];
-    if (link.m_material == rope_->m_materials[0]) continue;
-    const btSoftBody::Node* a = link.m_n[0];
-    const btSoftBody::Node* c = link.m_n[1];
-    const btSoftBody::Node* b = &rope_->m_nodes[static_cast<int>(a - &rope_->m_nodes[0]) + 1];
-    const double arms = (b->m_x - a->m_x).length() + (c->m_x - b->m_x).length();
-    const double chord = (c->m_x - a->m_x).length();
-    link.m_rl = arms > 0.0 ? 2.0 * segment * chord / arms : 2.0 * segment;
-  }
-  rope_->updateConstants();
-}
-
-void RopeWorld::reset(const rope_common::Polyline& planar) {
+void RopeWorld::reset(const rope_common::Polyline& planar, bool settle_after) {
   if (planar.rows() < 2 || planar.cols() != 2)
     throw std::invalid_argument(join("reset polyline is ", planar.rows(), " x ", planar.cols(),
                                      ", expected at least 2 rows of x, y"));
@@ -187,9 +174,8 @@ void RopeWorld::reset(const rope_common::Polyline& planar) {
   nodes.leftCols(2) = nodes2d;
   nodes.col(2).setConstant(params_.radius_m);  // resting on the table
   buildRope(nodes);
-  settle();
+  if (settle_after) settle();
   checkStable();
-  keepShape();
 }
 
 namespace {
@@ -256,7 +242,6 @@ ActionReport RopeWorld::applyAction(int node, const Eigen::Vector2d& displacemen
   const int dwell = static_cast<int>(std::lround(params_.dwell_s / params_.time_step_s));
   for (int k = 0; k < dwell; ++k, ++report.steps) step();
   release();
-  keepShape();  // a rope keeps the shape it was put in: no spring back to the old one
   const int before = static_cast<int>(std::lround(sim_time_s_ / params_.time_step_s));
   report.settled = settle();
   report.steps += static_cast<int>(std::lround(sim_time_s_ / params_.time_step_s)) - before;
@@ -266,7 +251,11 @@ ActionReport RopeWorld::applyAction(int node, const Eigen::Vector2d& displacemen
 }
 
 void RopeWorld::step() {
-  world_->stepSimulation(params_.time_step_s, 0);
+  const double substep = params_.time_step_s / params_.substeps;
+  for (int k = 0; k < params_.substeps; ++k) {
+    applyRopeForces(substep);
+    world_->stepSimulation(substep, 0);
+  }
   sim_time_s_ += params_.time_step_s;
   if (++steps_since_check_ >= kStabilityCheckEvery) {
     steps_since_check_ = 0;
@@ -283,13 +272,100 @@ bool RopeWorld::settle() {
   return maxNodeSpeed() < params_.settle_speed_mps;
 }
 
+void RopeWorld::applyRopeForces(double step_s) {
+  const int n = rope_->m_nodes.size();
+  x_.resize(3 * n);
+  v_.resize(3 * n);
+  dv_.resize(3 * n);
+  held_.resize(n);
+  for (int j = 0; j < n; ++j) {
+    const btSoftBody::Node& node = rope_->m_nodes[j];
+    for (int d = 0; d < 3; ++d) {
+      x_[3 * j + d] = node.m_x[d];
+      v_[3 * j + d] = node.m_v[d];
+    }
+    held_[j] = anchored(j);
+  }
+  bending_->velocityChange(x_.data(), v_.data(), held_, dv_.data());
+  const double mu = params_.friction_coefficient;
+  const double table_half = params_.table_size_m / 2.0;
+  for (int j = 0; j < n; ++j) {
+    if (held_[j]) continue;
+    const double* x = &x_[3 * j];
+    double after[3] = {v_[3 * j] + dv_[3 * j], v_[3 * j + 1] + dv_[3 * j + 1],
+                       v_[3 * j + 2] + dv_[3 * j + 2]};
+    const bool on_table = x[2] <= params_.radius_m + kContactBandM &&
+                          std::abs(x[0]) <= table_half && std::abs(x[1]) <= table_half;
+    if (on_table && mu > 0.0) {
+      // The table carries the node's weight less what bending lifts it by.
+      const double normal_per_kg = kGravity - dv_[3 * j + 2] / step_s;
+      const Eigen::Vector2d planar =
+          coulombFriction({after[0], after[1]}, mu, normal_per_kg, step_s);
+      after[0] = planar.x();
+      after[1] = planar.y();
+    }
+    const double per_step = masses_(j) / step_s;
+    rope_->addForce(
+        btVector3((after[0] - v_[3 * j]) * per_step, (after[1] - v_[3 * j + 1]) * per_step,
+                  (after[2] - v_[3 * j + 2]) * per_step),
+        j);
+  }
+}
+
+void RopeWorld::setLinkRestLengths() {
+  // Bullet recomputes its constants at the next step when told to (m_bUpdateRtCst, which
+  // appendLink and setMass set), and that resets every link's rest length to the distance of the
+  // moment: a tight bend in a polyline laid by reset kept a segment at a third of its length for
+  // ever. Recompute now, then put the rest lengths back (m_c1, the square, is what the link
+  // solver uses).
+  rope_->updateConstants();
+  rope_->m_bUpdateRtCst = false;
+  const double segment = params_.length_m / (params_.num_nodes - 1);
+  for (int l = 0; l < rope_->m_links.size(); ++l) {
+    rope_->m_links[l].m_rl = segment;
+    rope_->m_links[l].m_c1 = segment * segment;
+  }
+}
+
+bool RopeWorld::anchored(int sim_node) const {
+  return sim_node == grasped_sim_node_ || (sim_node >= clamped_first_ && sim_node <= clamped_last_);
+}
+
+void RopeWorld::clamp(int first, int last) {
+  const int n = rope_->m_nodes.size();
+  if (first < 0 || last >= n || first > last)
+    throw std::invalid_argument(
+        join("clamp range is ", first, "..", last, ", expected within 0..", n - 1));
+  unclamp();
+  if (grasped_sim_node_ >= first && grasped_sim_node_ <= last) release();
+  // A clamped node has no inverse mass: Bullet moves it no more (an anchor would let it give
+  // under the rope's moment, and tilt the clamp).
+  for (int j = first; j <= last; ++j) {
+    rope_->m_nodes[j].m_v.setZero();
+    rope_->setMass(j, 0.0);
+  }
+  setLinkRestLengths();
+  clamped_first_ = first;
+  clamped_last_ = last;
+}
+
+void RopeWorld::unclamp() {
+  if (clamped_first_ < 0) return;
+  for (int j = clamped_first_; j <= clamped_last_; ++j) rope_->setMass(j, masses_(j));
+  setLinkRestLengths();
+  clamped_first_ = -1;
+  clamped_last_ = -2;
+}
+
 void RopeWorld::checkStable() const {
+  const double table_half = params_.table_size_m / 2.0;
   for (int j = 0; j < rope_->m_nodes.size(); ++j) {
     const btVector3& x = rope_->m_nodes[j].m_x;
     if (!std::isfinite(x.x()) || !std::isfinite(x.y()) || !std::isfinite(x.z()))
       throw RopeInstabilityError(join("rope node ", j, " is at (", x.x(), ", ", x.y(), ", ", x.z(),
                                       "): the simulation diverged"));
-    if (x.z() < -params_.radius_m)
+    const bool over_table = std::abs(x.x()) <= table_half && std::abs(x.y()) <= table_half;
+    if (over_table && x.z() < -params_.radius_m)
       throw RopeInstabilityError(
           join("rope node ", j, " is ", -x.z(), " m under the table surface"));
   }

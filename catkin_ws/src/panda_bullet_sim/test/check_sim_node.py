@@ -78,8 +78,18 @@ class SimNodeTest(unittest.TestCase):
         self, goal: FollowTrajectoryGoal, timeout_s: float = 60.0
     ) -> FollowTrajectoryResult:
         self.arm.send_goal(goal)
-        deadline = time.monotonic() + timeout_s
+        start = time.monotonic()
+        deadline = start + timeout_s
+        resent = False
         while not self.arm.wait_for_result(rospy.Duration(0.05)):
+            # rospy's action client can miss the answer to a goal the server refuses at once
+            # ("a goal handle that we're not tracking"): a goal still pending after 10 s was
+            # never heard of again, and is sent once more.
+            if not resent and self.arm.get_state() == GoalStatus.PENDING:
+                if time.monotonic() - start > 10.0:
+                    rospy.logwarn("no answer to the trajectory goal in 10 s: sending it again")
+                    self.arm.send_goal(goal)
+                    resent = True
             self.assertLess(
                 time.monotonic(), deadline, f"no trajectory result within {timeout_s} s"
             )

@@ -9,24 +9,21 @@
 namespace panda_bullet_sim {
 
 struct RopeParams {
-  // Rope
-  double length_m = 1.0;            ///< rest length, metres (datasets use 0.63 to 1.25)
-  double radius_m = 0.006;          ///< radius, metres (collision margin and rendering)
-  double mass_kg = 0.1;             ///< total mass, kilograms
-  int num_nodes = 65;               ///< simulation nodes (>= 65; the state is always 65 points)
-  double linear_stiffness = 1.0;    ///< Bullet kLST of the structural links, [0, 1]
-  double bending_stiffness = 0.06;  ///< Bullet kLST of the links between nodes i and i+2, [0, 1]
-  double damping = 0.05;            ///< Bullet kDP, [0, 1]
-  /// Share of a sliding node's motion that its contact with the table removes in each solver
-  /// iteration, [0, 1]: 0 is frictionless, 1 sticks (Bullet's kDF is 1 - friction).
-  double friction = 0.1;
-  int solver_iterations = 8;  ///< Bullet position-solver iterations per step
-  /// Bullet kKHR, [0, 1]: how much of a node's penetration into the table one iteration undoes.
-  /// At 0.1 (Bullet's default) nodes sank through in 3 of 5 seeded runs of 150 actions; from
-  /// 0.3 on the rope bounces on the table and does not settle.
-  double contact_hardness = 0.2;
+  // Rope: physical properties, SI units (defaults: a 12 mm braided cotton or nylon rope; the
+  // package README says where each number comes from).
+  double length_m = 1.0;                 ///< rest length, m (datasets use 0.63 to 1.25)
+  double radius_m = 0.006;               ///< radius, m (contact margin and rendering)
+  double linear_density_kg_per_m = 0.1;  ///< mass per metre of rope, kg/m
+  double bending_stiffness_nm2 = 5e-4;   ///< bending stiffness EI, N m^2
+  double friction_coefficient = 0.4;     ///< Coulomb friction coefficient against the table
+  double damping_per_s = 10.0;           ///< velocity damping rate, 1/s (v decays as e^(-c t))
+  // Numerics
+  int num_nodes = 65;  ///< simulation nodes (>= 65; the state is always 65 points)
+  /// Bullet steps per time_step_s; each applies the bending and friction forces once.
+  int substeps = 2;
   // World
   double workspace_m = 1.0;        ///< side of the square workspace centred on the table origin
+  double table_size_m = 2.0;       ///< side of the square table top centred on the table origin, m
   double time_step_s = 1.0 / 240;  ///< physics step, seconds
   // Scripted action (grasp, lift, move, lower, release, settle)
   double grasp_height_m = 0.02;     ///< lift of the grasped node above its resting height

@@ -6,9 +6,11 @@
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 
+#include "panda_bullet_sim/rope_mechanics.h"
 #include "panda_bullet_sim/rope_params.h"
 #include "rope_common/rope_geometry.h"
 #include "rope_common/rope_state.h"
@@ -59,9 +61,10 @@ class RopeWorld {
   const RopeParams& params() const { return params_; }
 
   /// Lays the rope along a planar polyline (x, y in metres, `table`; any number of points >= 2),
-  /// scaled about its centroid to the rope's length, and lets it settle. Throws
-  /// std::invalid_argument for a degenerate or non-finite polyline, or one outside the workspace.
-  void reset(const rope_common::Polyline& planar);
+  /// scaled about its centroid to the rope's length, at rest, and (with `settle`) lets it settle.
+  /// Throws std::invalid_argument for a degenerate or non-finite polyline, or one outside the
+  /// workspace.
+  void reset(const rope_common::Polyline& planar, bool settle = true);
   /// Lays the rope along a random b-spline with 6 control points inside the workspace.
   void resetRandom(std::mt19937_64& rng);
   /// Lays the rope along a random b-spline near the one resetRandom(start_rng) lays: its control
@@ -97,18 +100,22 @@ class RopeWorld {
   /// Anchors the simulation node nearest the gripper if it is within `capture_radius_m`;
   /// returns the grasped state point index (0..64) or -1.
   int grasp(double capture_radius_m);
-  /// Releases whatever is grasped; the bending rest shape stays as it was (see keepShape()).
+  /// Releases whatever is grasped.
   void release();
-  /// Makes the current shape the bending links' rest shape: a rope stays where it was put
-  /// (applyAction does it at each release; sim_node's release service too).
-  void keepShape();
+  /// Clamps simulation nodes first..last (inclusive) where they are, as a clamp on the table
+  /// would: fixed in place until unclamp(). Throws std::invalid_argument for a range
+  /// outside 0..num_nodes-1.
+  void clamp(int first, int last);
+  void unclamp();
   /// State point index (0..64) grasped now, or -1.
   int graspedNode() const;
-  /// Advances the physics by one step. Throws RopeInstabilityError.
+  /// Advances the physics by one step of time_step_s (`substeps` Bullet steps, each with the
+  /// bending and friction forces). Throws RopeInstabilityError.
   void step();
   /// Steps until settled or settle_timeout_s; returns whether it settled.
   bool settle();
-  /// Throws RopeInstabilityError unless the rope is finite and above the table, and
+  /// Throws RopeInstabilityError unless the rope is finite and above the table top (where it is
+  /// over the table), and
   /// RopeStretchError (a RopeInstabilityError) when it is stretched beyond `max_stretch`.
   void checkStable() const;
 
@@ -116,6 +123,9 @@ class RopeWorld {
   void buildRope(const rope_common::Polyline& nodes_xyz);
   void moveGripperTo(const Eigen::Vector3d& target, ActionReport& report);
   void placeGripper(const Eigen::Vector3d& tcp_m);
+  void applyRopeForces(double step_s);
+  void setLinkRestLengths();
+  bool anchored(int sim_node) const;
   int simNodeOfStatePoint(int node) const;
 
   RopeParams params_;
@@ -130,6 +140,11 @@ class RopeWorld {
   std::unique_ptr<btDefaultMotionState> gripper_motion_;
   std::unique_ptr<btRigidBody> gripper_;
   btSoftBody* rope_ = nullptr;  // owned here, registered with world_
+  std::unique_ptr<BendingStep> bending_;
+  Eigen::VectorXd masses_;          // node masses, kg
+  std::vector<double> x_, v_, dv_;  // applyRopeForces' buffers: positions, velocities, changes
+  std::vector<bool> held_;
+  int clamped_first_ = -1, clamped_last_ = -2;
   int grasped_sim_node_ = -1;
   double sim_time_s_ = 0.0;
   long steps_since_check_ = 0;

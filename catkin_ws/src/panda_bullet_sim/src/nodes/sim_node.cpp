@@ -309,7 +309,6 @@ class SimNode {
   bool onRelease(rope_msgs::Release::Request&, rope_msgs::Release::Response& response) {
     std::lock_guard<std::mutex> lock(mutex_);
     world_->release();
-    world_->keepShape();  // as after a dataset action: the rope stays as it was put down
     response.success = true;
     return true;
   }
