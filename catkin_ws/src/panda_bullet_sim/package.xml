@@ -27,6 +27,8 @@
   <depend>libopencv-dev</depend>
   <depend>hdf5</depend>
   <depend>yaml-cpp</depend>
+  <exec_depend>python3-h5py</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <test_depend>gtest</test_depend>
   <test_depend>rostest</test_depend>
 </package>
