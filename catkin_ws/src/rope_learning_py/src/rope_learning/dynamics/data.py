@@ -16,9 +16,15 @@ import h5py
 import numpy as np
 import torch
 
+from rope_common.dataset_files import (
+    DatasetFileError,
+    check_action_nodes,
+    check_dataset_file,
+    check_states,
+)
 
-class DatasetError(ValueError):
-    """A dataset file that is not a dynamics dataset; the text names the file and the field."""
+# A dataset file that is not a dynamics dataset; the text names the file and the field.
+DatasetError = DatasetFileError
 
 
 @dataclass
@@ -53,8 +59,7 @@ class DynamicsSequences:
 def load_sequences(path: str | pathlib.Path) -> tuple[DynamicsSequences, dict]:
     """Reads a dynamics dataset into memory: (sequences, file attributes)."""
     path = pathlib.Path(path)
-    if not path.is_file():
-        raise DatasetError(f"dataset {path} does not exist")
+    check_dataset_file(path, "dynamics")
     try:
         with h5py.File(path, "r") as f:
             for name in ("states", "action_node", "action_delta"):
@@ -74,8 +79,9 @@ def load_sequences(path: str | pathlib.Path) -> tuple[DynamicsSequences, dict]:
             f"dataset {path}: states {states.shape}, action_node {nodes.shape}, action_delta "
             f"{deltas.shape} do not fit (N, T + 1, 65, 2), (N, T), (N, T, 2)"
         )
-    if not np.isfinite(states).all():
-        raise DatasetError(f"dataset {path}: states hold NaN or Inf")
+    check_states(path, "states", states)
+    check_states(path, "action_delta", deltas)
+    check_action_nodes(path, nodes)
     return (
         DynamicsSequences(
             torch.from_numpy(states), torch.from_numpy(nodes), torch.from_numpy(deltas)

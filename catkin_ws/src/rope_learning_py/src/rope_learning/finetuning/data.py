@@ -11,6 +11,7 @@ import h5py
 import numpy as np
 import torch
 
+from rope_common.dataset_files import check_dataset_file, check_states
 from rope_common.topdown_camera import TopDownCamera
 from rope_learning.perception.data import IMAGE_SIZE
 from rope_learning.perception.inference import fit_image
@@ -36,8 +37,7 @@ def load_sequences(path: str | pathlib.Path, limit: int | None = None) -> Unlabe
     and the pairs (t, t + 1) within each. ``limit`` keeps the first sequences. Raises ValueError
     naming the file and the field when it is not one."""
     path = pathlib.Path(path)
-    if not path.exists():
-        raise ValueError(f"data file {path} does not exist")
+    check_dataset_file(path, "dynamics")
     with h5py.File(path, "r") as f:
         if "images" not in f or "states" not in f:
             raise ValueError(f"data file {path} has no 'images' or no 'states' dataset")
@@ -51,7 +51,9 @@ def load_sequences(path: str | pathlib.Path, limit: int | None = None) -> Unlabe
         count = len(images) if limit is None else min(limit, len(images))
         frames = images.shape[1]
         array = np.asarray(images[:count]).reshape(-1, IMAGE_SIZE, IMAGE_SIZE, 3)
-        truth = np.asarray(states[:count], np.float32).reshape(-1, 65, 2)
+        truth = np.asarray(states[:count], np.float32)
+        check_states(path, "states", truth)
+        truth = truth.reshape(-1, 65, 2)
         camera = TopDownCamera(float(f.attrs.get("camera_workspace_m", 1.0)), IMAGE_SIZE)
     units = [(s * frames + t, s * frames + t + 1) for s in range(count) for t in range(frames - 1)]
     names = [f"{path.stem}:{s}:{t}" for s in range(count) for t in range(frames)]

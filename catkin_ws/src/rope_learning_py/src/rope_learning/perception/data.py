@@ -15,6 +15,7 @@ import h5py
 import numpy as np
 import torch
 
+from rope_common.dataset_files import check_dataset_file, check_states
 from rope_common.topdown_camera import TopDownCamera
 
 IMAGE_SIZE = 224
@@ -39,8 +40,7 @@ def load_perception(path: str | pathlib.Path, limit: int | None = None) -> Perce
     """Reads a perception file (or the virtual file joining its shards); ``limit`` keeps the first
     items. Raises ValueError naming the file and the field when it is not one."""
     path = pathlib.Path(path)
-    if not path.exists():
-        raise ValueError(f"data file {path} does not exist")
+    check_dataset_file(path, "perception")
     try:
         f = h5py.File(path, "r")
     except OSError as error:
@@ -69,6 +69,7 @@ def load_perception(path: str | pathlib.Path, limit: int | None = None) -> Perce
         for first in range(0, count, 1000):
             image_array[first : first + 1000] = images[first : min(first + 1000, count)]
         state_array = np.asarray(states[:count], np.float32)
+    check_states(path, "states", state_array)
     camera = TopDownCamera(workspace, IMAGE_SIZE)
     points = camera.table_to_normalized(torch.from_numpy(state_array))
     return PerceptionData(torch.from_numpy(image_array), points.float(), camera, shard_size)
