@@ -106,6 +106,67 @@ void writeItem(H5::DataSet& dataset, const H5::PredType& type, long item, const 
   dataset.write(data, type, memory_space, file_space);
 }
 
+// An attribute's value as text (strings as they are, numbers to full precision); "" if absent.
+std::string attributeText(const H5::H5File& file, const std::string& name) {
+  if (!file.attrExists(name)) return "";
+  const H5::Attribute attribute = file.openAttribute(name);
+  switch (attribute.getTypeClass()) {
+    case H5T_STRING: {
+      std::string value;
+      attribute.read(attribute.getStrType(), value);
+      return "'" + value + "'";
+    }
+    case H5T_INTEGER: {
+      long long value = 0;
+      attribute.read(H5::PredType::NATIVE_LLONG, &value);
+      return std::to_string(value);
+    }
+    case H5T_FLOAT: {
+      double value = 0.0;
+      attribute.read(H5::PredType::NATIVE_DOUBLE, &value);
+      char text[32];
+      std::snprintf(text, sizeof(text), "%.17g", value);
+      return text;
+    }
+    default:
+      return "(an attribute of another type)";
+  }
+}
+
+// Throws unless the finished shard at `path` was made with the settings this run would write
+// into it (every attribute of writeAttributes): extending a dataset with shards of another seed,
+// kind, domain, rope or item range would mix two datasets under one index.
+void checkShardSettings(const std::string& path, const DatasetConfig& config, long first,
+                        long count) {
+  H5::H5File done(path, H5F_ACC_RDONLY);  // throws for a damaged file
+  H5::FileAccPropList in_memory;
+  in_memory.setCore(1 << 16, false);
+  H5::H5File expected("settings.h5", H5F_ACC_TRUNC, H5::FileCreatPropList::DEFAULT, in_memory);
+  writeAttributes(expected, config, first, count);
+  for (int a = 0; a < expected.getNumAttrs(); ++a) {
+    const std::string name = expected.openAttribute(static_cast<unsigned>(a)).getName();
+    std::string want = attributeText(expected, name), got = attributeText(done, name);
+    if (want != got && want.find('\n') != std::string::npos && !got.empty()) {
+      // A YAML block (the rope's parameters): name its first line that differs.
+      std::istringstream a(want.substr(1, want.size() - 2)), b(got.substr(1, got.size() - 2));
+      std::string line_a, line_b;
+      while (true) {
+        const bool more_a = static_cast<bool>(std::getline(a, line_a));
+        const bool more_b = static_cast<bool>(std::getline(b, line_b));
+        if (!more_a) line_a.clear();
+        if (!more_b) line_b.clear();
+        if (line_a != line_b || (!more_a && !more_b)) break;
+      }
+      want = "'" + line_a + "'";
+      got = "'" + line_b + "'";
+    }
+    if (want != got)
+      throw std::runtime_error(path + " was made with other settings: its " + name + " is " +
+                               (got.empty() ? "missing" : got) + ", this run's " + want +
+                               "; remove the dataset's files or run with the same settings");
+  }
+}
+
 // An arm pose above a point of the rope (for real-domain occlusion), or `fallback`.
 JointVector armAbove(const PandaKinematics& kinematics, const Eigen::Vector2d& xy,
                      std::mt19937_64& rng, const JointVector& fallback) {
@@ -169,12 +230,7 @@ bool generateShard(const DatasetConfig& config, long index, std::atomic<long>* p
   const long first = index * config.shard_size;
   const long count = std::min(config.shard_size, config.count - first);
   if (std::filesystem::exists(path)) {
-    H5::H5File done(path, H5F_ACC_RDONLY);  // throws for a damaged file
-    long long stored = 0;
-    done.openAttribute("count").read(H5::PredType::NATIVE_LLONG, &stored);
-    if (stored != count)
-      throw std::runtime_error(path + " holds " + std::to_string(stored) + " items, expected " +
-                               std::to_string(count) + " (made with other settings?)");
+    checkShardSettings(path, config, first, count);
     if (progress) *progress += count;
     return false;
   }

@@ -133,6 +133,40 @@ TEST_F(DatasetGeneratorTest, ResumeKeepsFinishedShardsAndIgnoresPartialOnes) {
   EXPECT_FALSE(fs::exists(c.shardPath(1) + ".partial"));
 }
 
+TEST_F(DatasetGeneratorTest, ResumeRefusesShardsMadeWithOtherSettings) {
+  DatasetConfig c = config("o");
+  ASSERT_TRUE(generateShard(c, 0, nullptr));
+  const std::string first = bytes(c.shardPath(0));
+  auto refusal = [&](const DatasetConfig& other) -> std::string {
+    try {
+      generateShard(other, 0, nullptr);
+    } catch (const std::runtime_error& error) {
+      return error.what();
+    }
+    return "(extended)";
+  };
+  DatasetConfig seed = c;
+  seed.seed = 12;
+  EXPECT_NE(refusal(seed).find("its seed is 11, this run's 12"), std::string::npos)
+      << refusal(seed);
+  DatasetConfig domain = c;
+  domain.domain = Domain::kReal;
+  EXPECT_NE(refusal(domain).find("its domain is 'plain', this run's 'real'"), std::string::npos)
+      << refusal(domain);
+  DatasetConfig rope = c;
+  rope.rope.bending_stiffness_nm2 = 1e-3;
+  const std::string why = refusal(rope);
+  EXPECT_NE(why.find("rope_params_yaml is 'bending_stiffness_nm2: 0.0005"), std::string::npos)
+      << why;
+  EXPECT_NE(why.find("this run's 'bending_stiffness_nm2: 0.001"), std::string::npos) << why;
+  DatasetConfig more = c;
+  more.count = 9;  // the same shard file, another dataset's layout
+  EXPECT_NE(refusal(more).find("its total_count is 7, this run's 9"), std::string::npos)
+      << refusal(more);
+  EXPECT_EQ(bytes(c.shardPath(0)), first);  // nothing was overwritten
+  EXPECT_FALSE(generateShard(c, 0, nullptr));
+}
+
 TEST_F(DatasetGeneratorTest, RealWithoutHidesFactorsAndKeepsTheStatesAndTheRest) {
   auto make = [&](const std::string& dir, const std::string& without) {
     DatasetConfig c = config(dir);
