@@ -5,7 +5,7 @@
 #
 #   rosrun rope_bringup dynamics_experiments.sh [DATA_DIR] [RUN_DIR]
 #
-# Defaults: DATA_DIR=data, RUN_DIR=runs/dynamics (relative to the repository root). About 3.5 hours
+# Defaults: DATA_DIR=data, RUN_DIR=runs/dynamics (relative to the repository root). About 2 hours
 # on 2 CPU cores. The shipped model is written to models/dynamics_cpu.pt.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")/../../../.." && pwd)"
@@ -22,41 +22,52 @@ rosrun panda_bullet_sim generate_dataset --kind dynamics --count 3000 --steps 10
 rosrun panda_bullet_sim generate_dataset --kind dynamics --count 300 --steps 100 --no-images \
   --jobs 2 --seed 1001 --out "$DATA/dynamics_test.h5"
 
-# The recipe: phase 1 with the one-step loss, phase 2 with the 6-step rollout loss, phases 3a and
-# 3b with 20- and then 50-step rollouts, 3c with 50-step rollouts and the distance loss, 3d and 3e
-# the same at a third of the learning rate (3e on other windows, seed 3), each from the weights of
-# the phase before. MODEL, the run folder of the last phase, the last phase and extra flags for
-# every phase; each phase's run folder holds checkpoint.pt, checkpoint.png and card.json.
+# The recipe: phase 1 with the one-step loss, then the phases named, each from the weights of the
+# phase before: rollout (6-step rollouts), rollout20, rollout50 (MSE), rollout50_distance (50-step
+# rollouts, the distance loss), rollout50_anneal (the same at a third of the learning rate) and
+# rollout50_anneal2 (once more, other windows, seed 3). MODEL, the run folder of the last phase,
+# the phases, extra flags for every phase; each phase's run folder holds checkpoint.pt,
+# checkpoint.png and card.json. One thread each: the bi-LSTM and the baselines train side by side
+# (torch's spinning OpenMP threads would otherwise slow both many times over).
 phases() {
-  local model=$1 out=$2 last=$3
+  local model=$1 out=$2 list=$3
   shift 3
+  local last=${list##* }
   rosrun rope_learning_py train_dynamics --config "$CONFIGS/dynamics_cpu.yaml" \
-    --architecture "$model" --data "$DATA/dynamics.h5" --out "$RUNS/${model}_one_step" "$@"
+    --architecture "$model" --data "$DATA/dynamics.h5" --out "$RUNS/${model}_one_step" \
+    --threads 1 "$@"
   local previous="$RUNS/${model}_one_step" phase
-  for phase in rollout rollout20 rollout50 rollout50_distance rollout50_anneal rollout50_anneal2; do
+  for phase in $list; do
     local target="$RUNS/${model}_${phase}" config=$phase seed=()
     [[ $phase == "$last" ]] && target=$out
     [[ $phase == rollout50_anneal2 ]] && config=rollout50_anneal seed=(--seed 3)
     rosrun rope_learning_py train_dynamics --config "$CONFIGS/dynamics_cpu_${config}.yaml" \
       --architecture "$model" --init "$previous/checkpoint.pt" --data "$DATA/dynamics.h5" \
-      --out "$target" "${seed[@]}" "$@"
+      --out "$target" --threads 1 "${seed[@]}" "$@"
     previous=$target
-    [[ $phase == "$last" ]] && break
   done
 }
+export OMP_WAIT_POLICY=PASSIVE
 
-step "bi-LSTM, cpu preset (the shipped model), all phases"
-phases bilstm "$RUNS/bilstm" rollout50_anneal2
+# The bi-LSTM goes from the 20-step phase to 50-step rollouts with the distance loss at 1e-4:
+# with their MSE at 5e-4 (rollout50) its loss grew from 110 to 3 358 cm^2 in 3 epochs, and the
+# distance loss at 3e-4 (rollout50_distance) left it worse than the 20-step phase (models/
+# dynamics_cpu.md).
+step "bi-LSTM, cpu preset (the shipped model), beside the MLP and then the graph network"
+phases bilstm "$RUNS/bilstm" "rollout rollout20 rollout50_anneal" \
+  > "$RUNS/bilstm.log" 2>&1 &
+bilstm_pid=$!
+phases mlp "$RUNS/mlp" "rollout rollout20 rollout50 rollout50_distance"
+# The graph network: phases 1 and 2, 3 epochs of 250 steps each (its steps cost 3 times more).
+phases chain_graph "$RUNS/chain_graph" rollout --epochs 3 --steps-per-epoch 250
+wait "$bilstm_pid" || { echo "the bi-LSTM's phases failed: $RUNS/bilstm.log" >&2; exit 1; }
 rosrun rope_learning_py export_checkpoint --kind dynamics --model "$RUNS/bilstm" --out models \
   --name dynamics_cpu
-step "MLP baseline, the same recipe to phase 3c"
-phases mlp "$RUNS/mlp" rollout50_distance
-step "graph-network baseline: phases 1 and 2, 3 epochs of 250 steps each (its steps cost 3 times more)"
-phases chain_graph "$RUNS/chain_graph" rollout --epochs 3 --steps-per-epoch 250
 
 step "evaluation on the held-out sequences, horizon 50 (the plot without the phase-1 model, which diverges)"
 rosrun rope_learning_py eval_dynamics --model bilstm=models/dynamics_cpu.pt \
-  --model "bilstm_rollout6=$RUNS/bilstm_rollout/checkpoint.pt" --model "mlp=$RUNS/mlp/checkpoint.pt" \
+  --model "bilstm_rollout6=$RUNS/bilstm_rollout/checkpoint.pt" \
+  --model "bilstm_rollout20=$RUNS/bilstm_rollout20/checkpoint.pt" --model "mlp=$RUNS/mlp/checkpoint.pt" \
   --model "mlp_rollout6=$RUNS/mlp_rollout/checkpoint.pt" \
   --model "chain_graph=$RUNS/chain_graph/checkpoint.pt" \
   --data "$DATA/dynamics_test.h5" --horizon 50 --out "$RUNS/eval_h50" | tee "$RUNS/eval_h50.txt"
