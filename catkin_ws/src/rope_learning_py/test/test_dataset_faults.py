@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rope_common.dataset_files import DatasetFileError
-from rope_common.testing import rosrun
+from rope_common.testing import generate_dataset, rosrun
 from rope_learning.dynamics.data import load_sequences
 from rope_learning.finetuning.data import load_sequences as load_unlabelled
 from rope_learning.perception.data import load_perception
@@ -19,26 +19,8 @@ MODELS = pathlib.Path(__file__).resolve().parents[4] / "models"
 
 
 def generate(out, *extra, kind="dynamics", seed=5):
-    out.parent.mkdir(parents=True, exist_ok=True)
-    steps = ("--steps", 3) if kind == "dynamics" else ()
-    result = rosrun(
-        "panda_bullet_sim",
-        "generate_dataset",
-        "--kind",
-        kind,
-        "--count",
-        4,
-        *steps,
-        "--shard-size",
-        2,
-        "--seed",
-        seed,
-        "--out",
-        out,
-        *extra,
-    )
-    assert result.returncode == 0, result.stderr
-    return out
+    steps = 3 if kind == "dynamics" else None
+    return generate_dataset(out, kind, 4, seed, "--shard-size", 2, *extra, steps=steps)
 
 
 @pytest.fixture(scope="module")

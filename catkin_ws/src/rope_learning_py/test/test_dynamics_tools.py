@@ -7,31 +7,13 @@ import math
 import pytest
 import torch
 
-from rope_common.testing import rosrun
+from rope_common.testing import generate_dataset, rosrun
 
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
     out = tmp_path_factory.mktemp("dyn") / "tiny.h5"
-    result = rosrun(
-        "panda_bullet_sim",
-        "generate_dataset",
-        "--kind",
-        "dynamics",
-        "--count",
-        6,
-        "--steps",
-        5,
-        "--shard-size",
-        3,
-        "--no-images",
-        "--seed",
-        5,
-        "--out",
-        out,
-    )
-    assert result.returncode == 0, result.stderr
-    return out
+    return generate_dataset(out, "dynamics", 6, 5, "--shard-size", 3, "--no-images", steps=5)
 
 
 @pytest.fixture(scope="module")

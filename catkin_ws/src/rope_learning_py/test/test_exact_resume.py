@@ -9,7 +9,7 @@ import time
 import pytest
 import torch
 
-from rope_common.testing import rosrun
+from rope_common.testing import generate_dataset
 
 ARGS = (
     "--hidden",
@@ -33,25 +33,7 @@ ARGS = (
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
     out = tmp_path_factory.mktemp("resume") / "tiny.h5"
-    result = rosrun(
-        "panda_bullet_sim",
-        "generate_dataset",
-        "--kind",
-        "dynamics",
-        "--count",
-        4,
-        "--steps",
-        6,
-        "--shard-size",
-        2,
-        "--no-images",
-        "--seed",
-        9,
-        "--out",
-        out,
-    )
-    assert result.returncode == 0, result.stderr
-    return out
+    return generate_dataset(out, "dynamics", 4, 9, "--shard-size", 2, "--no-images", steps=6)
 
 
 def command(dataset, run):
