@@ -2,21 +2,37 @@
 sequence stays smooth, a hand-made crumpled one is reported as crumpled, bad input is refused."""
 
 import json
+import subprocess
 
 import h5py
 import pytest
 
-from rope_common import testing
-
 
 def rosrun(*args):
-    return testing.rosrun("panda_bullet_sim", *args)
+    return subprocess.run(
+        ["rosrun", "panda_bullet_sim", *args], capture_output=True, text=True, timeout=300
+    )
 
 
 @pytest.fixture(scope="module")
 def simulated(tmp_path_factory):
-    out = tmp_path_factory.mktemp("shape") / "dynamics.h5"
-    return testing.generate_dataset(out, "dynamics", 2, 3, "--no-images", steps=20)
+    path = tmp_path_factory.mktemp("shape") / "dynamics.h5"
+    done = rosrun(
+        "generate_dataset",
+        "--kind",
+        "dynamics",
+        "--count",
+        "2",
+        "--steps",
+        "20",
+        "--no-images",
+        "--seed",
+        "3",
+        "--out",
+        str(path),
+    )
+    assert done.returncode == 0, done.stderr
+    return path
 
 
 def test_simulated_ropes_stay_smooth_and_a_crumpled_one_does_not(simulated, tmp_path):

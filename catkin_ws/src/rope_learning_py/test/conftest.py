@@ -82,3 +82,33 @@ def train_tool():
 def tiny_config() -> str:
     """The YAML of the tiny network (model and training sections)."""
     return TINY_CONFIG
+
+
+def generate_dataset(out, kind, count, seed, *args, steps=None):
+    """A small dataset made by the real simulator (``rosrun panda_bullet_sim generate_dataset``)
+    at ``out``, its folder created; further generator flags in ``args``. Returns ``out``."""
+    from rope_common.testing import rosrun  # noqa: PLC0415 (the catkin build)
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    made = rosrun(
+        "panda_bullet_sim",
+        "generate_dataset",
+        "--kind",
+        kind,
+        "--count",
+        count,
+        *(("--steps", steps) if steps is not None else ()),
+        "--seed",
+        seed,
+        "--out",
+        out,
+        *args,
+    )
+    assert made.returncode == 0, made.stderr
+    return out
+
+
+@pytest.fixture(scope="session")
+def make_dataset():
+    """generate_dataset above, as a function for the tests' own fixtures."""
+    return generate_dataset

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rope_common.dataset_files import DatasetFileError
-from rope_common.testing import generate_dataset, rosrun
+from rope_common.testing import rosrun
 from rope_learning.dynamics.data import load_sequences
 from rope_learning.finetuning.data import load_sequences as load_unlabelled
 from rope_learning.perception.data import load_perception
@@ -18,13 +18,12 @@ from rope_learning.perception.data import load_perception
 MODELS = pathlib.Path(__file__).resolve().parents[4] / "models"
 
 
-def generate(out, *extra, kind="dynamics", seed=5):
-    steps = 3 if kind == "dynamics" else None
-    return generate_dataset(out, kind, 4, seed, "--shard-size", 2, *extra, steps=steps)
-
-
 @pytest.fixture(scope="module")
-def made(tmp_path_factory):
+def made(tmp_path_factory, make_dataset):
+    def generate(out, *extra, kind="dynamics", seed=5):
+        steps = 3 if kind == "dynamics" else None
+        return make_dataset(out, kind, 4, seed, "--shard-size", 2, *extra, steps=steps)
+
     root = tmp_path_factory.mktemp("faults")
     return {
         "dynamics": generate(root / "dynamics" / "set.h5", "--no-images"),

@@ -7,13 +7,13 @@ import math
 import pytest
 import torch
 
-from rope_common.testing import generate_dataset, rosrun
+from rope_common.testing import rosrun
 
 
 @pytest.fixture(scope="module")
-def dataset(tmp_path_factory):
+def dataset(tmp_path_factory, make_dataset):
     out = tmp_path_factory.mktemp("dyn") / "tiny.h5"
-    return generate_dataset(out, "dynamics", 6, 5, "--shard-size", 3, "--no-images", steps=5)
+    return make_dataset(out, "dynamics", 6, 5, "--shard-size", 3, "--no-images", steps=5)
 
 
 @pytest.fixture(scope="module")

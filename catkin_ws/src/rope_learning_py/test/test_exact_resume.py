@@ -9,8 +9,6 @@ import time
 import pytest
 import torch
 
-from rope_common.testing import generate_dataset
-
 ARGS = (
     "--hidden",
     8,
@@ -31,9 +29,9 @@ ARGS = (
 
 
 @pytest.fixture(scope="module")
-def dataset(tmp_path_factory):
+def dataset(tmp_path_factory, make_dataset):
     out = tmp_path_factory.mktemp("resume") / "tiny.h5"
-    return generate_dataset(out, "dynamics", 4, 9, "--shard-size", 2, "--no-images", steps=6)
+    return make_dataset(out, "dynamics", 4, 9, "--shard-size", 2, "--no-images", steps=6)
 
 
 def command(dataset, run):

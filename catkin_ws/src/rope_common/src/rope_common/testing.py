@@ -4,7 +4,6 @@ rosrun."""
 
 from __future__ import annotations
 
-import pathlib
 import subprocess
 import threading
 import time
@@ -128,26 +127,3 @@ def rosrun(package: str, tool: str, *args, timeout: float = 300) -> subprocess.C
     return subprocess.run(
         ["rosrun", package, tool, *map(str, args)], capture_output=True, text=True, timeout=timeout
     )
-
-
-def generate_dataset(out, kind: str, count: int, seed: int, *args, steps: int | None = None):
-    """A small dataset made by the real simulator (``rosrun panda_bullet_sim generate_dataset``)
-    at ``out``, its folder created; further generator flags in ``args``. Returns ``out``."""
-    out = pathlib.Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    made = rosrun(
-        "panda_bullet_sim",
-        "generate_dataset",
-        "--kind",
-        kind,
-        "--count",
-        count,
-        *(("--steps", steps) if steps is not None else ()),
-        "--seed",
-        seed,
-        "--out",
-        out,
-        *args,
-    )
-    assert made.returncode == 0, made.stderr
-    return out
