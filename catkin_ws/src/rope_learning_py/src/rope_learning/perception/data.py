@@ -75,6 +75,23 @@ def load_perception(path: str | pathlib.Path, limit: int | None = None) -> Perce
     return PerceptionData(torch.from_numpy(image_array), points.float(), camera, shard_size)
 
 
+def concatenate(parts: list[PerceptionData]) -> PerceptionData:
+    """Several datasets as one (the first one's shard size); their cameras must agree."""
+    first = parts[0]
+    for part in parts[1:]:
+        if part.camera.workspace_m != first.camera.workspace_m:
+            raise ValueError(
+                f"camera_workspace_m is {part.camera.workspace_m} in one data file and "
+                f"{first.camera.workspace_m} in another: they cannot be trained on together"
+            )
+    return PerceptionData(
+        torch.cat([p.images for p in parts]),
+        torch.cat([p.points for p in parts]),
+        first.camera,
+        first.shard_size,
+    )
+
+
 def split_by_file(
     count: int, shard_size: int, validation_shards: int
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -24,6 +24,7 @@ from rope_learning.perception.data import (
     dihedral,
     undo_dihedral,
 )
+from rope_learning.perception.dense import DenseNet
 from rope_learning.perception.model import (
     PerceptionNet,
     normalize_images,
@@ -44,9 +45,10 @@ def full_config(config: dict[str, Any]) -> dict[str, Any]:
     return perception_config(config["kind"], config["preset"], **rest)
 
 
-def build_perception_model(config: dict[str, Any]) -> PerceptionNet:
+def build_perception_model(config: dict[str, Any]) -> PerceptionNet | DenseNet:
     """The network of a full config (as perception_config makes); unknown keys are refused."""
-    return PerceptionNet(full_config(config))
+    config = full_config(config)
+    return DenseNet(config) if config["kind"] == "dense" else PerceptionNet(config)
 
 
 def load_perception_model(path: str | pathlib.Path) -> tuple[PerceptionNet, dict[str, Any]]:

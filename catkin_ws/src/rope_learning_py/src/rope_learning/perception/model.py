@@ -28,7 +28,7 @@ from torch.nn import functional as F  # noqa: N812 (torch's own spelling)
 
 from rope_learning.perception.chains import subsample
 
-KINDS = ("coarse_to_fine", "direct")
+KINDS = ("coarse_to_fine", "direct", "dense")
 
 
 NUM_POINTS = 65
@@ -89,9 +89,15 @@ def perception_config(kind: str, preset: str, **overrides: Any) -> dict[str, Any
     """The full config of a model: its kind, the preset's layers and the region rule."""
     if kind not in KINDS:
         raise ValueError(f"model kind is {kind!r}, expected one of {list(KINDS)}")
-    if preset not in PRESETS:
-        raise ValueError(f"preset is {preset!r}, expected one of {sorted(PRESETS)}")
-    config = {"kind": kind, "preset": preset, **copy.deepcopy(PRESETS[preset]), **COMMON}
+    if kind == "dense":
+        from rope_learning.perception.dense import DENSE_COMMON, DENSE_PRESETS
+
+        presets, common = DENSE_PRESETS, DENSE_COMMON
+    else:
+        presets, common = PRESETS, COMMON
+    if preset not in presets:
+        raise ValueError(f"preset is {preset!r}, expected one of {sorted(presets)}")
+    config = {"kind": kind, "preset": preset, **copy.deepcopy(presets[preset]), **common}
     unknown = sorted(set(overrides) - set(config))
     if unknown:
         raise ValueError(f"unknown perception config key(s) {unknown}; known: {sorted(config)}")

@@ -26,9 +26,11 @@ import torch
 from rope_learning.perception.data import (
     appearance_batch,
     augment_batch,
+    concatenate,
     load_perception,
     split_by_file,
 )
+from rope_learning.perception.dense import DenseNet, dense_loss
 from rope_learning.perception.inference import (
     CHECKPOINT_KIND,
     build_perception_model,
@@ -97,6 +99,7 @@ def recalibrate_batch_norm(
     training ones here (epoch 7: 151 mm eval mode against 63 mm with batch statistics or after
     this recalibration)."""
     frozen = set(model.backbone.modules()) if model.config.get("freeze_backbone") else set()
+    forward = model.maps if isinstance(model, DenseNet) else model
     norms = [
         m
         for m in model.modules()
@@ -113,7 +116,7 @@ def recalibrate_batch_norm(
     model.train()
     count = min(len(images), batch_size * batches)
     for first in range(0, count, batch_size):
-        model(normalize_images(images[first : first + batch_size].to(device)))
+        forward(normalize_images(images[first : first + batch_size].to(device)))
     for m, momentum in zip(norms, momenta, strict=False):
         m.momentum = momentum
     model.train(was_training)
@@ -154,8 +157,12 @@ def training_step(
     batch = normalize_images(images.to(dev))
     if options.channels_last:
         batch = batch.contiguous(memory_format=torch.channels_last)
-    features, pooled = model.backbone(batch)
     points = points.to(dev)
+    if model.kind == "dense":
+        return _optimizer_step(
+            dense_loss(model, model.maps(batch), points), optimizer, parameters, options
+        )
+    features, pooled = model.backbone(batch)
     loss = levels_loss(
         model.levels_from_features(features, pooled),
         points,
@@ -171,6 +178,15 @@ def training_step(
         )
     if options.aux_weight > 0:
         loss = loss + options.aux_weight * aux_loss(model.aux_head(features[2]), points)
+    return _optimizer_step(loss, optimizer, parameters, options)
+
+
+def _optimizer_step(
+    loss: torch.Tensor,
+    optimizer: torch.optim.Optimizer,
+    parameters: list[torch.nn.Parameter],
+    options: PerceptionTrainOptions,
+) -> float:
     if not torch.isfinite(loss):
         return float(loss.item())
     optimizer.zero_grad(set_to_none=True)
@@ -192,8 +208,11 @@ def train_perception(
     log: Callable[[str], None] = print,
     backbone_weights: str | None = None,
     init_checkpoint: str | None = None,
+    extra_data: list[str] | None = None,
 ) -> dict[str, Any]:
     """Trains a model, writing ``out_path`` (rewritten every epoch) and its curves (.png).
+    ``extra_data``: more perception files whose images all train (validation stays on
+    ``data_path``'s last shards), for example real-domain renders beside the plain ones.
 
     A checkpoint at ``out_path`` of the same config and options is resumed after its last epoch;
     one of another config or options is an error."""
@@ -202,6 +221,13 @@ def train_perception(
         raise ValueError(
             f"training option point_loss is {options.point_loss!r}, expected one of "
             f"{sorted(POINT_LOSSES)}"
+        )
+    if model_config["kind"] == "dense" and (
+        options.aux_weight > 0 or options.refine_teacher_sigma_m > 0
+    ):
+        raise ValueError(
+            "training options aux_weight and refine_teacher_sigma_m are for the coarse_to_fine "
+            "and direct kinds; the dense kind has its own loss (dense.dense_loss)"
         )
     if options.aux_weight > 0 and not model_config.get("aux_head"):
         raise ValueError(
@@ -214,6 +240,9 @@ def train_perception(
     data = load_perception(data_path, options.limit or None)
     train_index, val_index = split_by_file(len(data), data.shard_size, options.validation_shards)
     train, val = data.subset(train_index), data.subset(val_index[: options.validation_images])
+    extra = [load_perception(path, options.limit or None) for path in (extra_data or [])]
+    if extra:
+        train = concatenate([train, *extra])
     if len(val) == 0:
         val = train.subset(np.arange(min(len(train), options.validation_images)))
     probe = train.subset(np.arange(0, len(train), max(1, len(train) // 500)))
@@ -307,6 +336,7 @@ def train_perception(
         "workspace_m": workspace,
         "backbone_weights": backbone_weights,
         "init_checkpoint": init_checkpoint,
+        "extra_data": [str(path) for path in extra_data or []],
     }
     history = run.fit(
         train_epoch,
