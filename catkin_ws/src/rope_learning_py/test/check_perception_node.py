@@ -35,6 +35,39 @@ class PerceptionNodeTest(unittest.TestCase):
         )
         self.images = rospy.Publisher("/camera/image_topdown", Image, queue_size=2)
 
+    def check_coarse_to_fine_tracking(self, truth: np.ndarray) -> None:
+        """Tracking mode of a coarse_to_fine model: a predicted state 30 cm off the rope seeds the
+        coarse level, so the refinement steps crop where the prediction is (off the rope, on bare
+        table) and the estimate leaves the rope the coarse head finds. (From a prediction 12 cm
+        off, the refinement finds its way back to the rope.)"""
+        offset = truth + np.array([0.0, -0.3])
+        self.predicted.publish(numpy_to_rope_state(offset, self.topics.fresh("image").header.stamp))
+        deadline = time.monotonic() + 30
+        while True:
+            tracked = rope_state_to_numpy(self.topics.fresh("coarse"))
+            if direction_agnostic_dev(tracked, truth) > 0.15:
+                break
+            self.assertLess(time.monotonic(), deadline, "the predicted state is never used")
+        rospy.loginfo(
+            "tracking from a prediction 30 cm off: %.4f m from it, %.4f m from the truth",
+            direction_agnostic_dev(tracked, offset),
+            direction_agnostic_dev(tracked, truth),
+        )
+
+    def check_dense_tracking(self, truth: np.ndarray) -> None:
+        """Tracking mode of a dense model: the predicted state sets which end comes first, in
+        either ordering, and the estimate stays on the rope."""
+        for ordered in (truth[::-1].copy(), truth):
+            stamp = self.topics.fresh("image").header.stamp
+            self.predicted.publish(numpy_to_rope_state(ordered, stamp))
+            deadline = time.monotonic() + 30
+            while True:
+                tracked = rope_state_to_numpy(self.topics.fresh("coarse"))
+                if np.linalg.norm(tracked - ordered, axis=1).mean() < 0.04:
+                    break
+                self.assertLess(time.monotonic(), deadline, "the predicted ordering is not used")
+        rospy.loginfo("tracking: the estimate follows the predicted state's ordering both ways")
+
     def test_estimates_tracks_and_drops_a_malformed_image(self):
         x = np.linspace(-0.3, 0.4, 65)
         rope = np.stack([x, 0.15 * np.sin(6 * x) + 0.05], 1)
@@ -57,25 +90,13 @@ class PerceptionNodeTest(unittest.TestCase):
         rospy.loginfo("coarse-head estimate: average deviation %.4f m from the truth", deviation)
         self.assertLess(deviation, 0.04)
 
-        # Tracking mode: a predicted state 30 cm off the rope seeds the coarse level, so the
-        # refinement steps crop where the prediction is (off the rope, on bare table) and the
-        # estimate leaves the rope the coarse head finds. (From a prediction 12 cm off, the
-        # refinement finds its way back to the rope.)
-        offset = truth + np.array([0.0, -0.3])
-        self.predicted.publish(numpy_to_rope_state(offset, self.topics.fresh("image").header.stamp))
-        deadline = time.monotonic() + 30
-        while True:
-            tracked = rope_state_to_numpy(self.topics.fresh("coarse"))
-            if direction_agnostic_dev(tracked, truth) > 0.15:
-                break
-            self.assertLess(time.monotonic(), deadline, "the predicted state is never used")
-        rospy.loginfo(
-            "tracking from a prediction 30 cm off: %.4f m from it, %.4f m from the truth",
-            direction_agnostic_dev(tracked, offset),
-            direction_agnostic_dev(tracked, truth),
-        )
+        if rospy.get_param("/perception/model_kind") == "dense":
+            self.check_dense_tracking(truth)
+        else:
+            self.check_coarse_to_fine_tracking(truth)
         # Without a prediction for the frame (one stamped far from it), the coarse head again.
         later = self.topics.fresh("image").header.stamp + rospy.Duration(10000)
+        offset = truth + np.array([0.0, -0.3])
         self.predicted.publish(numpy_to_rope_state(offset, later))
         deadline = time.monotonic() + 30
         while (

@@ -18,7 +18,10 @@ from rope_learning.perception.model import perception_config
 from rope_learning.perception.trace import (
     cells_to_normalized,
     decode_by_place,
+    mask_branches,
+    normalized_to_cells,
     resample,
+    seeded_walk,
     trace,
     trace_maps,
 )
@@ -144,6 +147,26 @@ def test_tracking_mode_keeps_the_given_ordering():
         assert (backward - truth.flip(1)).norm(dim=-1).mean() < CELL
 
 
+def test_seeded_walk_keeps_the_prior_ordering_and_falls_back_to_it():
+    truth = alpha()
+    maps = oracle_maps(truth)
+    prior = normalized_to_cells(truth.flip(1).numpy(), CELLS)
+    walked = seeded_walk(maps, prior)
+    assert np.linalg.norm(walked - prior, axis=-1).mean() < 0.8  # the prior's ordering
+    # A prior far off the mask's ends (a walk that cannot agree with the mask's length): the
+    # walk is kept only where it is plausible, and here a mask cut in half is not.
+    cut = maps.copy()
+    cut[:, 0, :, : CELLS // 2] = 0.0
+    np.testing.assert_allclose(seeded_walk(cut, prior), prior)
+
+
+def test_mask_branches_tells_ends_from_the_middle():
+    mask = oracle_maps(s_curve())[0, 0]
+    cells = normalized_to_cells(s_curve()[0].numpy(), CELLS)
+    branches = mask_branches(mask, cells[[0, 32, 64]])
+    assert branches.tolist() == [1, 2, 1]
+
+
 def test_bad_maps_are_refused_by_name():
     with pytest.raises(ValueError, match=r"\(B, 4 or 5, H, W\)"):
         trace(np.zeros((1, 3, 8, 8)))
@@ -153,12 +176,19 @@ def test_bad_maps_are_refused_by_name():
         trace_maps(oracle_maps(s_curve()), decoder="spiral")
     with pytest.raises(ValueError, match="'zigzag'"):
         DenseNet(perception_config("dense", "cpu", dense_head="zigzag"))
+    with pytest.raises(ValueError, match="needs dense_head 'both'"):
+        DenseNet(perception_config("dense", "cpu", trace_decoder="seeded"))
 
 
-@pytest.mark.parametrize("head", ["trace", "dsnt"])
-def test_dense_model_learns_and_round_trips(head, tmp_path):
+@pytest.mark.parametrize(
+    ("head", "decoder"),
+    [("trace", "place"), ("trace", "walk"), ("dsnt", "place"), ("both", "seeded")],
+)
+def test_dense_model_learns_and_round_trips(head, decoder, tmp_path):
     torch.manual_seed(0)
-    config = perception_config("dense", "cpu", dense_head=head, widths=[4, 4, 8, 8, 8])
+    config = perception_config(
+        "dense", "cpu", dense_head=head, trace_decoder=decoder, widths=[4, 4, 8, 8, 8]
+    )
     model = DenseNet(config)
     images = torch.randn(2, 3, 224, 224)
     truth = torch.cat([s_curve(), alpha()])
@@ -176,6 +206,7 @@ def test_dense_model_learns_and_round_trips(head, tmp_path):
     save_checkpoint(path, CHECKPOINT_KIND, config, model, {"rms_m": 0.1})
     loaded, payload = load_perception_model(path)
     assert payload["config"]["dense_head"] == head
+    assert payload["config"]["trace_decoder"] == decoder
     uint8 = torch.randint(0, 255, (2, 224, 224, 3), dtype=torch.uint8)
     torch.testing.assert_close(predict(loaded, uint8), predict(model, uint8))
     assert predict(loaded, uint8).shape == (2, 65, 2)

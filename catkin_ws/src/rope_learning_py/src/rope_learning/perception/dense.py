@@ -17,6 +17,9 @@ four upsampling steps back to 112 cells, each joined with the encoder's map of t
 - ``dsnt`` (dense coordinate heads): ``dsnt_points`` heatmaps at 56 x 56 cells, one per point
   of a subsampled chain, each read by a spatial soft-argmax (DSNT); the chain is interpolated to 65
   points. Trained with the direction-agnostic point loss.
+- ``both``: the two heads on one network (their losses added, the DSNT one times
+  ``dsnt_weight``), so that the trace maps' local geometry and the DSNT chain's global ordering
+  can be read together (``trace_decoder`` "seeded").
 
 Coordinates are the normalised image coordinates of the other kinds (``affine_grid`` with
 ``align_corners=False``: the centre of cell (i, j) of an n x n map is ((j + 0.5) 2 / n - 1,
@@ -39,7 +42,7 @@ from rope_learning.perception.chains import (
     subsample,
 )
 
-DENSE_HEADS = ("trace", "dsnt")
+DENSE_HEADS = ("trace", "dsnt", "both")
 
 DENSE_PRESETS: dict[str, dict[str, Any]] = {
     # For two CPU cores: one convolution per block, batch norm.
@@ -58,12 +61,16 @@ DENSE_COMMON: dict[str, Any] = {
     "end_weight": 1.0,
     "direction_weight": 1.0,
     "place_weight": 1.0,
+    "dsnt_weight": 5.0,
     # How the trace head's maps become a chain: "place" (trace.decode_by_place: the mask's cells
-    # sorted by their place along the rope) or "walk" (trace.trace: a walk from end to end).
+    # sorted by their place along the rope), "walk" (trace.trace: a walk from end to end); with
+    # the head "both" also "dsnt" (the DSNT chain alone) and "seeded" (the walk from the end where
+    # the DSNT chain starts, kept where it reaches the other end with a plausible length, else
+    # the DSNT chain).
     "trace_decoder": "place",
 }
 
-TRACE_DECODERS = ("place", "walk")
+TRACE_DECODERS = ("place", "walk", "dsnt", "seeded")
 
 MAP_CELLS = 112
 TRACE_CHANNELS = 5  # mask, ends, cos 2 phi, sin 2 phi, place along the rope
@@ -75,6 +82,13 @@ def _conv(cin: int, cout: int, kernel: int = 3, stride: int = 1) -> nn.Sequentia
         nn.BatchNorm2d(cout),
         nn.ReLU(inplace=True),
     )
+
+
+def _block(cin: int, cout: int, count: int) -> nn.Sequential:
+    """``count`` convolutions; one is the plain :func:`_conv` (its weights' names as before)."""
+    if count == 1:
+        return _conv(cin, cout)
+    return nn.Sequential(_conv(cin, cout), *(_conv(cout, cout) for _ in range(count - 1)))
 
 
 class DenseNet(nn.Module):
@@ -93,6 +107,11 @@ class DenseNet(nn.Module):
                 f"trace_decoder is {config['trace_decoder']!r}, expected one of "
                 f"{list(TRACE_DECODERS)}"
             )
+        if config["trace_decoder"] in ("dsnt", "seeded") and self.head != "both":
+            raise ValueError(
+                f"trace_decoder {config['trace_decoder']!r} needs dense_head 'both', not "
+                f"{self.head!r}"
+            )
         widths = list(config["widths"])
         if len(widths) != 5:
             raise ValueError(f"widths {widths} must have 5 entries (blocks)")
@@ -101,11 +120,7 @@ class DenseNet(nn.Module):
             raise ValueError(f"encoder_convs {encoder_convs} must be 5 counts of at least 1")
         self.stem = _conv(3, widths[0], 5, 2)
         self.encoder = nn.ModuleList(
-            nn.Sequential(
-                _conv(widths[max(i - 1, 0)], widths[i]),
-                *(_conv(widths[i], widths[i]) for _ in range(encoder_convs[i] - 1)),
-            )
-            for i in range(len(widths))
+            _block(widths[max(i - 1, 0)], widths[i], encoder_convs[i]) for i in range(len(widths))
         )
         convs = int(config["decoder_convs"])
         self.decoder = nn.ModuleList()
@@ -113,14 +128,15 @@ class DenseNet(nn.Module):
             layers = [_conv(widths[i + 1] + widths[i], widths[i])]
             layers += [_conv(widths[i], widths[i]) for _ in range(convs - 1)]
             self.decoder.append(nn.Sequential(*layers))
-        if self.head == "trace":
+        if self.head in ("trace", "both"):
             self.out = nn.Conv2d(widths[0], TRACE_CHANNELS, 1)
-        else:
-            self.out = nn.Conv2d(widths[1], int(config["dsnt_points"]), 1)
+        if self.head in ("dsnt", "both"):
+            self.dsnt_out = nn.Conv2d(widths[1], int(config["dsnt_points"]), 1)
         self.tracer: Any = None  # trace.TraceOptions, set by the tracer's user; None: defaults
 
-    def maps(self, image: torch.Tensor) -> torch.Tensor:
-        """The head's maps: trace (B, 4, 112, 112) logits/values; dsnt (B, K, 56, 56) logits."""
+    def maps(self, image: torch.Tensor) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        """The head's maps: trace (B, 5, 112, 112) logits/values; dsnt (B, K, 56, 56) logits;
+        both: the two as a tuple."""
         x = self.stem(image)
         skips = []
         for i, block in enumerate(self.encoder):
@@ -132,9 +148,12 @@ class DenseNet(nn.Module):
             skip = skips[3 - step]
             x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
             x = block(torch.cat([x, skip], 1))
-            if self.head == "dsnt" and step == 2:
-                return self.out(x)
-        return self.out(x)
+            if step == 2 and self.head != "trace":
+                heatmaps = self.dsnt_out(x)
+                if self.head == "dsnt":
+                    return heatmaps
+        trace_maps = self.out(x)
+        return (trace_maps, heatmaps) if self.head == "both" else trace_maps
 
     def forward(
         self, image: torch.Tensor, coarse: torch.Tensor | None = None, passes: int = 1
@@ -145,13 +164,19 @@ class DenseNet(nn.Module):
         if passes < 1:
             raise ValueError(f"passes is {passes}, expected at least 1")
         maps = self.maps(image)
-        if self.head == "dsnt":
-            points = interpolate_chain(soft_argmax(maps), 65)
-            return points if coarse is None else orient_like(interpolate_chain(coarse), points)
+        prior = None
+        if self.head != "trace":
+            heatmaps = maps[1] if self.head == "both" else maps
+            prior = interpolate_chain(soft_argmax(heatmaps), 65).detach().cpu()
+            if self.head == "dsnt" or self.config["trace_decoder"] == "dsnt":
+                if coarse is None:
+                    return prior
+                return orient_like(interpolate_chain(coarse.to(prior), 65), prior)
+            maps = maps[0]
         from rope_learning.perception.trace import trace_maps
 
         return trace_maps(
-            trace_probabilities(maps), coarse, self.tracer, self.config["trace_decoder"]
+            trace_probabilities(maps), coarse, self.tracer, self.config["trace_decoder"], prior
         )
 
 
@@ -268,9 +293,23 @@ def dense_loss(model: DenseNet, maps: torch.Tensor, points: torch.Tensor) -> tor
     """The training loss of a dense model's maps against the true chains (B, 65, 2)."""
     config = model.config
     if model.head == "dsnt":
-        k = maps.shape[1]
-        predicted = soft_argmax(maps)
-        return direction_agnostic_sq(predicted, subsample_any(points, k)).mean()
+        return dsnt_loss(maps, points)
+    if model.head == "both":
+        maps, heatmaps = maps
+        return trace_loss(config, maps, points) + config["dsnt_weight"] * dsnt_loss(
+            heatmaps, points
+        )
+    return trace_loss(config, maps, points)
+
+
+def dsnt_loss(heatmaps: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    """The direction-agnostic mean squared error of the soft-argmax points (normalised units)."""
+    k = heatmaps.shape[1]
+    return direction_agnostic_sq(soft_argmax(heatmaps), subsample_any(points, k)).mean()
+
+
+def trace_loss(config: dict[str, Any], maps: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    """The trace maps' loss: mask and end cross-entropy, direction and place errors."""
     mask, heat, direction, place, single = trace_targets(
         points, maps.shape[-1], config["mask_radius_cells"], config["end_sigma_cells"]
     )

@@ -101,9 +101,24 @@ def bilinear(maps: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return (top + fy * (bottom - top)).reshape(shape)
 
 
-def end_peaks(heat: np.ndarray, threshold: float, separation: float) -> list[np.ndarray]:
+def mask_branches(mask: np.ndarray, points: np.ndarray, radius: float = 3.0) -> np.ndarray:
+    """How many separate arcs of the mask (probability above one half) a circle of ``radius``
+    cells around each point (K, 2) of one image's mask (H, W) crosses: 1 at a rope's end, 2 along
+    it or at a kink, more at a crossing."""
+    angles = np.linspace(0.0, 2 * np.pi, 32, endpoint=False)
+    x = points[:, 0, None] + radius * np.cos(angles)
+    y = points[:, 1, None] + radius * np.sin(angles)
+    on = bilinear(mask[None], x[None], y[None])[0] > 0.5  # (K, 32)
+    return (on & ~np.roll(on, 1, axis=1)).sum(1)
+
+
+def end_peaks(
+    heat: np.ndarray, threshold: float, separation: float, mask: np.ndarray | None = None
+) -> list[np.ndarray]:
     """Per image, the end heatmap's peaks (K, 2) as (x, y) cells, strongest first, refined to the
-    weighted centre of their 3 x 3 neighbourhood; at least the largest cell."""
+    weighted centre of their 3 x 3 neighbourhood; at least the largest cell. With ``mask``
+    (B, H, W), peaks where the mask leaves in one direction only (:func:`mask_branches`) come
+    before the others (a kink or a fold can look like an end up close)."""
     batch, height, width = heat.shape
     padded = np.pad(heat, ((0, 0), (1, 1), (1, 1)), constant_values=-1.0)
     neighbours = np.stack(
@@ -134,7 +149,11 @@ def end_peaks(heat: np.ndarray, threshold: float, separation: float) -> list[np.
             gy, gx = np.mgrid[y0:y1, x0:x1]
             total = w.sum()
             refined.append(np.array([(w * gx).sum() / total, (w * gy).sum() / total]))
-        out.append(np.array(refined))
+        refined_arr = np.array(refined)
+        if mask is not None and len(refined_arr) > 1:
+            one_way = mask_branches(mask[b], refined_arr) == 1
+            refined_arr = np.concatenate([refined_arr[one_way], refined_arr[~one_way]])
+        out.append(refined_arr)
     return out
 
 
@@ -333,9 +352,12 @@ def resample(path: np.ndarray, count: int) -> np.ndarray:
     return np.stack([np.interp(target, s, path[:, 0]), np.interp(target, s, path[:, 1])], -1)
 
 
-def trace(maps: np.ndarray, options: TraceOptions | None = None) -> TraceResult:
+def trace(
+    maps: np.ndarray, options: TraceOptions | None = None, first_end: np.ndarray | None = None
+) -> TraceResult:
     """Traces the ropes of trace maps (B, 4 or 5, H, W): mask and end probabilities, direction
-    field and, with 5 channels, the place along the rope."""
+    field and, with 5 channels, the place along the rope. ``first_end`` (B, 2) cells: start at the
+    end peak nearest it instead of the strongest."""
     options = options or TraceOptions()
     maps = np.asarray(maps, np.float64)
     if maps.ndim != 4 or maps.shape[1] not in (4, 5):
@@ -343,7 +365,11 @@ def trace(maps: np.ndarray, options: TraceOptions | None = None) -> TraceResult:
     mask, heat, direction = maps[:, 0], maps[:, 1], maps[:, 2:4]
     place = maps[:, 4] if maps.shape[1] == 5 else None
     batch = len(maps)
-    peaks = end_peaks(heat, options.end_threshold, options.end_separation)
+    peaks = end_peaks(heat, options.end_threshold, options.end_separation, mask)
+    if first_end is not None:
+        for b, p in enumerate(peaks):
+            nearest = int(np.argmin(np.hypot(*(p - first_end[b]).T)))
+            peaks[b] = np.concatenate([p[nearest : nearest + 1], np.delete(p, nearest, 0)])
     starts = np.stack([p[0] for p in peaks])
     others = [p[1:] for p in peaks]
     heading = _start_heading(mask, starts, options.start_radius)
@@ -395,22 +421,62 @@ def cells_to_normalized(points: np.ndarray, cells: int) -> np.ndarray:
     return (np.asarray(points) + 0.5) * (2.0 / cells) - 1.0
 
 
+def normalized_to_cells(points: np.ndarray, cells: int) -> np.ndarray:
+    """The inverse of :func:`cells_to_normalized`."""
+    return (np.asarray(points, np.float64) + 1.0) * (cells / 2.0) - 0.5
+
+
+def seeded_walk(
+    maps: np.ndarray,
+    prior: np.ndarray,
+    options: TraceOptions | None = None,
+    tolerance: float = 0.2,
+) -> np.ndarray:
+    """The walk of :func:`trace`, started at the end peak nearest the first point of ``prior``
+    (B, 65, 2) (cells; a chain from elsewhere, for example the DSNT head's), kept where it reaches
+    another end with a length within ``tolerance`` of the mask's estimate, else ``prior`` itself;
+    in ``prior``'s ordering. Returns (B, 65, 2) cells."""
+    options = options or TraceOptions()
+    maps = np.asarray(maps, np.float64)
+    result = trace(maps, options, first_end=prior[:, 0])
+    estimate = (maps[:, 0] > 0.5).sum((1, 2)) / options.mask_cells_per_length
+    out = np.array(prior, np.float64, copy=True)
+    for b in range(len(maps)):
+        good = (
+            result.status[b] == "end"
+            and abs(result.length_cells[b] / max(estimate[b], 1e-6) - 1.0) <= tolerance
+        )
+        if good:
+            walk = result.points[b]
+            forward = np.linalg.norm(walk - prior[b], axis=1).mean()
+            backward = np.linalg.norm(walk[::-1] - prior[b], axis=1).mean()
+            out[b] = walk if forward <= backward else walk[::-1]
+    return out
+
+
 def trace_maps(
     maps: np.ndarray,
     coarse: torch.Tensor | None = None,
     options: TraceOptions | None = None,
     decoder: str = "place",
+    prior: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Trace maps (B, 5, H, W) -> 65 points (B, 65, 2), normalised, float32, by ``decoder``
-    ("place": :func:`decode_by_place`, "walk": :func:`trace`); with a chain ``coarse``
-    (B, n, 2) near the rope, each in the ordering that fits it."""
+    ("place": :func:`decode_by_place`, "walk": :func:`trace`, "seeded": :func:`seeded_walk`
+    from the chain ``prior`` (B, 65, 2), normalised); with a chain ``coarse`` (B, n, 2) near the
+    rope, each in the ordering that fits it."""
+    cells_per_map = maps.shape[-1]
     if decoder == "place":
         cells = decode_by_place(maps)
     elif decoder == "walk":
         cells = trace(maps, options).points
+    elif decoder == "seeded":
+        if prior is None:
+            raise ValueError("trace decoder 'seeded' needs a prior chain")
+        cells = seeded_walk(maps, normalized_to_cells(prior.numpy(), cells_per_map), options)
     else:
-        raise ValueError(f"trace decoder is {decoder!r}, expected 'place' or 'walk'")
-    points = torch.from_numpy(cells_to_normalized(cells, maps.shape[-1])).float()
+        raise ValueError(f"trace decoder is {decoder!r}, expected 'place', 'walk' or 'seeded'")
+    points = torch.from_numpy(cells_to_normalized(cells, cells_per_map)).float()
     if coarse is not None:
         from rope_learning.perception.chains import interpolate_chain, orient_like
 
