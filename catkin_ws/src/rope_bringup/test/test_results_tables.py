@@ -41,3 +41,27 @@ def test_the_experiment_table_follows_its_record(tmp_path, monkeypatch):
 def test_an_unknown_table_name_is_refused():
     with pytest.raises(KeyError, match="results_tables:nothing: no such table"):
         results_tables.filled("<!-- results_tables:nothing -->\n<!-- /results_tables -->")
+
+
+def test_the_fresh_perception_table_follows_its_records(tmp_path, monkeypatch):
+    folder = tmp_path / "results" / "perception"
+    folder.mkdir(parents=True)
+    for name, _ in results_tables.FRESH_MODELS:
+        for split in ("fresh", "real"):
+            rms = 0.0123 if (name, split) == ("perception_cpu", "real") else 0.05
+            record = {
+                "images": 3,
+                "rms_m": rms,
+                "by_crossings": [
+                    {"crossings": "0", "images": 2, "rms_m": 0.01},
+                    {"crossings": "3+", "images": 1, "rms_m": 0.2},
+                ],
+            }
+            (folder / f"fresh_{name}_{split}.json").write_text(json.dumps(record))
+    monkeypatch.setattr(results_tables, "ROOT", tmp_path)
+    table = results_tables.perception_fresh_table()
+    assert (
+        "| `perception_cpu.pt` (dense) | real, seed 7102 | 3 | **12.3 mm** | 10.0 mm (2) | - | - "
+        "| 200.0 mm (1) |" in table
+    )
+    assert table.count("\n") == 2 + 2 * len(results_tables.FRESH_MODELS)

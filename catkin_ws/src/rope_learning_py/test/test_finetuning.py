@@ -24,6 +24,10 @@ from rope_learning.finetuning.data import (
 )
 from rope_learning.finetuning.objective import batch_objective, per_image_loss, relaxed
 from rope_learning.finetuning.options import FinetuneOptions
+from rope_learning.perception.dense import DenseNet
+from rope_learning.perception.inference import CHECKPOINT_KIND
+from rope_learning.perception.model import perception_config
+from rope_learning.training.checkpoints import save_checkpoint
 
 MODEL = shipped_model("perception_cpu.pt")
 
@@ -232,6 +236,22 @@ def test_finetune_and_evaluation_tools_end_to_end(sequences, tmp_path):
         "rope_learning_py", "finetune_perception", "--model", MODEL, "--out", out.parent
     )
     assert nothing.returncode == 2 and "give --sequences and/or --photos" in nothing.stderr
+    # A dense model's chain is decoded without a gradient: refused by name.
+    dense = tmp_path / "dense.pt"
+    config = perception_config("dense", "cpu", widths=[4, 4, 8, 8, 8])
+    save_checkpoint(dense, CHECKPOINT_KIND, config, DenseNet(config))
+    refused = rosrun(
+        "rope_learning_py",
+        "finetune_perception",
+        "--model",
+        dense,
+        "--sequences",
+        sequences,
+        "--out",
+        tmp_path / "dense_ft",
+        "--quiet",
+    )
+    assert refused.returncode == 1 and "is a dense model" in refused.stderr
     # batch_norm mode: the weights stay, the batch norms' statistics are the new frames'.
     bn_out = tmp_path / "bn" / "checkpoint.pt"
     bn = rosrun(

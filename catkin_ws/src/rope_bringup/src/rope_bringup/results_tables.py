@@ -73,6 +73,40 @@ def perception_table() -> str:
     return "\n".join(rows) + "\n"
 
 
+FRESH_MODELS = (
+    ("perception_cpu", "`perception_cpu.pt` (dense)"),
+    ("perception_c2f_cpu", "`perception_c2f_cpu.pt` (coarse to fine, the paper's network)"),
+    ("perception_direct_cpu", "`perception_direct_cpu.pt` (direct regression)"),
+)
+
+
+def perception_fresh_table() -> str:
+    """Table I split by how often the true rope crosses itself, one pass, on the 1 000 fresh
+    images of each domain (results/perception/fresh_MODEL_SPLIT.json)."""
+    rows = [
+        "| model | domain | images | RMS | no crossing | 1 crossing | 2 crossings | 3 or more |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for split, domain in (("fresh", "plain, seed 7101"), ("real", "real, seed 7102")):
+        for name, label in FRESH_MODELS:
+            r = json.loads(
+                (ROOT / "results" / "perception" / f"fresh_{name}_{split}.json").read_text()
+            )
+            groups = {g["crossings"]: g for g in r["by_crossings"]}
+            cells = [
+                f"{1000 * groups[k]['rms_m']:.1f} mm ({groups[k]['images']})"
+                if k in groups
+                else "-"
+                for k in ("0", "1", "2", "3+")
+            ]
+            rows.append(
+                f"| {label} | {domain} | {r['images']} | **{1000 * r['rms_m']:.1f} mm** | "
+                + " | ".join(cells)
+                + " |"
+            )
+    return "\n".join(rows) + "\n"
+
+
 EXPERIMENT_LABELS = {"mppi": "MPPI", "random_shooting": "random shooting", "greedy": "greedy"}
 
 
@@ -94,7 +128,12 @@ def experiment_table(folder: str = "experiment_manipulation") -> str:
     return "\n".join(rows) + "\n"
 
 
-TABLES = {"models": models_table, "perception": perception_table, "experiment": experiment_table}
+TABLES = {
+    "models": models_table,
+    "perception": perception_table,
+    "perception_fresh": perception_fresh_table,
+    "experiment": experiment_table,
+}
 
 
 def readmes() -> list[pathlib.Path]:
