@@ -101,6 +101,28 @@ def bilinear(maps: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return (top + fy * (bottom - top)).reshape(shape)
 
 
+def sample(fields: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """:func:`bilinear` for C maps at once: fields (B, H, W, C), x, y (B, ...) -> (B, ..., C)."""
+    batch, height, width, channels = fields.shape
+    shape = x.shape
+    x = np.minimum(np.maximum(x.reshape(batch, -1), 0.0), width - 1.0)
+    y = np.minimum(np.maximum(y.reshape(batch, -1), 0.0), height - 1.0)
+    x0 = np.minimum(x.astype(np.int64), width - 2)  # x >= 0: truncation is the floor
+    y0 = np.minimum(y.astype(np.int64), height - 2)
+    fx, fy = (x - x0)[..., None], (y - y0)[..., None]
+    flat = fields.reshape(batch, height * width, channels)
+    rows = np.arange(batch)[:, None]
+    base = y0 * width + x0
+    v00, v01 = flat[rows, base], flat[rows, base + 1]
+    v10, v11 = flat[rows, base + width], flat[rows, base + width + 1]
+    top = v00 + fx * (v01 - v00)
+    bottom = v10 + fx * (v11 - v10)
+    return (top + fy * (bottom - top)).reshape(*shape, channels)
+
+
+MASK, HEAT, COS2, SIN2, PLACE, VISITED = range(6)
+
+
 def mask_branches(mask: np.ndarray, points: np.ndarray, radius: float = 3.0) -> np.ndarray:
     """How many separate arcs of the mask (probability above one half) a circle of ``radius``
     cells around each point (K, 2) of one image's mask (H, W) crosses: 1 at a rope's end, 2 along
@@ -180,9 +202,14 @@ def _walk(
     active = np.ones(batch, bool)
     status = ["length"] * batch
     steps = int(np.ceil(options.max_length / options.step))
-    cos2, sin2 = direction[:, 0], direction[:, 1]
     height, width = mask.shape[-2:]
-    visited = np.zeros_like(mask)
+    # Every map the walk reads, one channel each, so that one sampling serves them all; the
+    # walk's own cells (VISITED) are written into the same array as it goes.
+    fields = np.zeros((batch, height, width, 6))
+    fields[..., MASK], fields[..., HEAT] = mask, heat
+    fields[..., COS2], fields[..., SIN2] = direction[:, 0], direction[:, 1]
+    if place is not None:
+        fields[..., PLACE] = place
     free = np.zeros(batch, int)  # steps left without the visited penalty (after a fold)
     if place is not None:
         here = bilinear(place, position[:, 0], position[:, 1])
@@ -191,6 +218,9 @@ def _walk(
         rate = np.where(rising, 1.0, -1.0) / np.maximum(
             min_length / options.min_length_fraction, 1.0
         )
+    offsets = np.linspace(-1.5, 1.5, 7)
+    far = options.step * np.arange(options.lookahead + 1, 2 * options.lookahead + 2)
+    rows = np.arange(batch)
     for _ in range(steps):
         if not active.any():
             break
@@ -198,11 +228,13 @@ def _walk(
         ux, uy = np.cos(candidates), np.sin(candidates)
         sx = position[:, 0, None, None] + ux[..., None] * ahead
         sy = position[:, 1, None, None] + uy[..., None] * ahead
-        mask_ahead = bilinear(mask, sx, sy).mean(-1)  # (B, T)
-        nx, ny = sx[..., 0], sy[..., 0]
-        c, s = bilinear(cos2, nx, ny), bilinear(sin2, nx, ny)
-        agreement = c * np.cos(2 * candidates) + s * np.sin(2 * candidates)
-        been = bilinear(visited, sx, sy).mean(-1) * (free == 0)[:, None]
+        seen = sample(fields, sx, sy)  # (B, T, L, 6)
+        mask_ahead = seen[..., MASK].mean(-1)  # (B, T)
+        first = seen[:, :, 0]
+        agreement = first[..., COS2] * np.cos(2 * candidates) + first[..., SIN2] * np.sin(
+            2 * candidates
+        )
+        been = seen[..., VISITED].mean(-1) * (free == 0)[:, None]
         score = (
             mask_ahead
             + options.direction_weight * agreement
@@ -210,18 +242,16 @@ def _walk(
             - options.visited_weight * been
         )
         if place is not None:
+            last = seen[:, :, -1]
             expected = walked_place[:, None] + rate[:, None] * ahead[-1]
-            seen = bilinear(place, sx[..., -1], sy[..., -1])
-            excess = np.maximum(np.abs(seen - expected) - options.place_tolerance, 0.0)
-            score = score - options.place_weight * excess * (
-                bilinear(mask, sx[..., -1], sy[..., -1]) > 0.5
-            )
+            excess = np.maximum(np.abs(last[..., PLACE] - expected) - options.place_tolerance, 0.0)
+            score = score - options.place_weight * excess * (last[..., MASK] > 0.5)
         best = np.argmax(score, 1)
-        rows = np.arange(batch)
         folding = active & (length < min_length)
-        folding &= bilinear(heat, position[:, 0], position[:, 1]) < options.end_threshold
+        at = sample(fields, position[:, 0], position[:, 1])  # (B, 6)
+        folding &= at[:, HEAT] < options.end_threshold
         candidates, best, mask_ahead, folded = _sharp_turns(
-            mask, visited, position, angle, candidates, best, mask_ahead, active, folding, options
+            fields, position, angle, candidates, best, mask_ahead, active, folding, options
         )
         free = np.where(folded, options.fold_free_steps, np.maximum(free - 1, 0))
         stopped = active & (mask_ahead[rows, best] < options.stop_probability)
@@ -230,29 +260,34 @@ def _walk(
         active &= ~stopped
         angle = np.where(active, candidates[rows, best], angle)
         new = position + options.step * np.stack([np.cos(angle), np.sin(angle)], -1)
-        # Centre across the heading where the field is clear.
-        field_length = np.hypot(
-            bilinear(cos2, new[:, 0], new[:, 1]), bilinear(sin2, new[:, 0], new[:, 1])
-        )
         normal = np.stack([-np.sin(angle), np.cos(angle)], -1)
-        offsets = np.linspace(-1.5, 1.5, 7)
-        px = new[:, 0, None] + normal[:, 0, None] * offsets
-        py = new[:, 1, None] + normal[:, 1, None] * offsets
-        profile = bilinear(mask, px, py) ** 2
+        # One sampling for the new point, the profile across the heading and the mask beyond.
+        qx = np.concatenate(
+            [
+                new[:, 0, None],
+                new[:, 0, None] + normal[:, 0, None] * offsets,
+                new[:, 0, None] + np.cos(angle)[:, None] * far,
+            ],
+            1,
+        )
+        qy = np.concatenate(
+            [
+                new[:, 1, None],
+                new[:, 1, None] + normal[:, 1, None] * offsets,
+                new[:, 1, None] + np.sin(angle)[:, None] * far,
+            ],
+            1,
+        )
+        got = sample(fields, qx, qy)
+        here_new, profile, ahead_mask = got[:, 0], got[:, 1:8, MASK] ** 2, got[:, 8:, MASK]
+        # Centre across the heading where the field is clear.
+        field_length = np.hypot(here_new[:, COS2], here_new[:, SIN2])
         shift = (profile * offsets).sum(1) / np.maximum(profile.sum(1), 1e-6)
         centre = (field_length > options.centre_min_field) & active
         new = new + np.where(centre, options.centre_gain * shift, 0.0)[:, None] * normal
         # An end peak passed on the way (an end lying against the rope) is not where the walk
         # ends: the mask goes on straight ahead beyond it.
-        far = options.step * np.arange(options.lookahead + 1, 2 * options.lookahead + 2)
-        beyond = (
-            bilinear(
-                mask,
-                new[:, 0, None] + np.cos(angle)[:, None] * far,
-                new[:, 1, None] + np.sin(angle)[:, None] * far,
-            ).mean(-1)
-            >= options.stop_probability
-        )
+        beyond = ahead_mask.mean(-1) >= options.stop_probability
         for b in np.nonzero(active)[0]:
             step_length = float(np.hypot(*(new[b] - position[b])))
             length[b] += step_length
@@ -264,12 +299,12 @@ def _walk(
                     status[b] = "end"
                     active[b] = False
         if place is not None:
+            centred = sample(fields, new[:, 0], new[:, 1])
             walked_place = walked_place + rate * options.step
-            observed = bilinear(place, new[:, 0], new[:, 1])
-            trust = centre & (bilinear(mask, new[:, 0], new[:, 1]) > 0.5)
+            trust = centre & (centred[:, MASK] > 0.5)
             walked_place = np.where(
                 trust,
-                walked_place + options.place_smoothing * (observed - walked_place),
+                walked_place + options.place_smoothing * (centred[:, PLACE] - walked_place),
                 walked_place,
             )
         position = np.where(active[:, None], new, position)
@@ -278,15 +313,16 @@ def _walk(
         for b in np.nonzero(active)[0]:
             if len(paths[b]) > options.visited_delay:
                 x, y = np.round(paths[b][-1 - options.visited_delay]).astype(int)
-                visited[
-                    b, max(y - 1, 0) : min(y + 2, height), max(x - 1, 0) : min(x + 2, width)
+                fields[
+                    b,
+                    max(y - 1, 0) : min(y + 2, height),
+                    max(x - 1, 0) : min(x + 2, width),
+                    VISITED,
                 ] = 1.0
     return [np.array(p) for p in paths], status
 
 
-def _sharp_turns(
-    mask, visited, position, angle, candidates, best, mask_ahead, active, folding, options
-):
+def _sharp_turns(fields, position, angle, candidates, best, mask_ahead, active, folding, options):
     """Where no heading within ``max_turn_deg`` stays on the mask, headings turned further (up to
     ``sharp_turn_deg`` either way) that stay on the mask and off the walk so far: a kink; and
     where none does either but ``folding`` says the walk may fold back, the best heading on the
@@ -304,8 +340,9 @@ def _sharp_turns(
     sharp = angle[index, None] + turns[None, :]
     sx = position[index, 0, None, None] + np.cos(sharp)[..., None] * ahead
     sy = position[index, 1, None, None] + np.sin(sharp)[..., None] * ahead
-    on_mask = bilinear(mask[index], sx, sy).mean(-1)
-    been = bilinear(visited[index], sx, sy).mean(-1)
+    seen = sample(fields[index], sx, sy)
+    on_mask = seen[..., MASK].mean(-1)
+    been = seen[..., VISITED].mean(-1)
     score = on_mask - options.visited_weight * been - options.turn_weight * turns**2
     choice = np.argmax(score, 1)
     ok = (on_mask[np.arange(len(index)), choice] >= options.stop_probability) & (
