@@ -158,3 +158,46 @@ def test_export_takes_the_run_folder_and_ships_checkpoint_card_and_curves(percep
     missing = [*args[:2], "--model", tmp_path / "none", *args[4:], "--name", "x"]
     gone = rosrun("rope_learning_py", "export_checkpoint", *missing)
     assert gone.returncode == 1 and "none" in gone.stderr
+    # --trace-decoder: only for dense models, and only a decoder their head can use.
+    not_dense = rosrun(
+        "rope_learning_py", "export_checkpoint", *args, "--name", "t", "--trace-decoder", "walk"
+    )
+    assert not_dense.returncode == 1 and "not dense" in not_dense.stderr
+
+
+def test_export_sets_a_dense_models_decoder(tmp_path):
+    from rope_learning.perception.dense import DenseNet  # noqa: PLC0415
+    from rope_learning.perception.inference import (  # noqa: PLC0415
+        CHECKPOINT_KIND,
+        load_perception_model,
+    )
+    from rope_learning.perception.model import perception_config  # noqa: PLC0415
+    from rope_learning.training.checkpoints import save_checkpoint  # noqa: PLC0415
+
+    for head in ("both", "trace"):
+        config = perception_config("dense", "cpu", dense_head=head, widths=[4, 4, 8, 8, 8])
+        save_checkpoint(tmp_path / f"{head}.pt", CHECKPOINT_KIND, config, DenseNet(config))
+    common = ["--kind", "perception", "--out", tmp_path / "models", "--trace-decoder", "seeded"]
+    result = rosrun(
+        "rope_learning_py",
+        "export_checkpoint",
+        "--model",
+        tmp_path / "both.pt",
+        *common,
+        "--name",
+        "d",
+    )
+    assert result.returncode == 0, result.stderr
+    model, payload = load_perception_model(tmp_path / "models" / "d.pt")
+    assert payload["config"]["trace_decoder"] == "seeded" and model.head == "both"
+    refused = rosrun(
+        "rope_learning_py",
+        "export_checkpoint",
+        "--model",
+        tmp_path / "trace.pt",
+        *common,
+        "--name",
+        "e",
+    )
+    assert refused.returncode == 1 and "needs dense_head 'both'" in refused.stderr
+    assert not (tmp_path / "models" / "e.pt").exists()

@@ -118,11 +118,19 @@ def load_init_weights(
     load_weights(path, model, source["state_dict"])
 
 
-def export_checkpoint(source: str | pathlib.Path, target: str | pathlib.Path, kind: str) -> int:
+def export_checkpoint(
+    source: str | pathlib.Path,
+    target: str | pathlib.Path,
+    kind: str,
+    config_updates: dict[str, Any] | None = None,
+) -> int:
     """Writes ``target``: the checkpoint ``source`` without what only resuming needs (the
-    optimizer state), for shipping under models/. Returns the bytes written."""
+    optimizer state), for shipping under models/; ``config_updates`` replace keys of its config
+    that do not change the weights (the caller checks that). Returns the bytes written."""
     payload = read_checkpoint(source, kind)
     payload.pop("optimizer", None)
+    if config_updates:
+        payload["config"] = {**payload["config"], **config_updates}
     target = pathlib.Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = target.with_name(target.name + ".tmp")
