@@ -68,6 +68,10 @@ DENSE_COMMON: dict[str, Any] = {
     # the DSNT chain starts, kept where it reaches the other end with a plausible length, else
     # the DSNT chain).
     "trace_decoder": "place",
+    # The mask's cells (probability above one half) per cell of the rope's length, for the walk's
+    # estimate of the length: 1.75 for the training targets; a trained network's mask is wider
+    # (measure it with eval_perception --measure-mask and set it with export_checkpoint).
+    "mask_cells_per_length": 1.75,
 }
 
 TRACE_DECODERS = ("place", "walk", "dsnt", "seeded")
@@ -132,7 +136,12 @@ class DenseNet(nn.Module):
             self.out = nn.Conv2d(widths[0], TRACE_CHANNELS, 1)
         if self.head in ("dsnt", "both"):
             self.dsnt_out = nn.Conv2d(widths[1], int(config["dsnt_points"]), 1)
-        self.tracer: Any = None  # trace.TraceOptions, set by the tracer's user; None: defaults
+        # trace.TraceOptions for the walk; set by a user who wants others than the config's.
+        from rope_learning.perception.trace import TraceOptions
+
+        self.tracer: Any = TraceOptions(
+            mask_cells_per_length=float(config["mask_cells_per_length"])
+        )
 
     def maps(self, image: torch.Tensor) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         """The head's maps: trace (B, 5, 112, 112) logits/values; dsnt (B, K, 56, 56) logits;
@@ -340,3 +349,29 @@ def subsample_any(points: torch.Tensor, count: int) -> torch.Tensor:
     if (points.shape[1] - 1) % (count - 1) == 0:
         return subsample(points, count)
     return interpolate_chain(points, count)
+
+
+@torch.no_grad()
+def measure_mask_cells_per_length(
+    model: DenseNet, images: torch.Tensor, points: torch.Tensor, batch_size: int = 50
+) -> float:
+    """The median over images (uint8 (N, 224, 224, 3), true chains (N, 65, 2)) of the trace
+    mask's cells above one half per cell of the true rope's length: the model's own value of the
+    config key ``mask_cells_per_length``."""
+    if model.head == "dsnt":
+        raise ValueError("a dsnt model has no trace mask to measure")
+    from rope_learning.perception.model import normalize_images
+
+    was_training = model.training
+    model.eval()
+    ratios = []
+    device = next(model.parameters()).device
+    for first in range(0, len(images), batch_size):
+        maps = model.maps(normalize_images(images[first : first + batch_size].to(device)))
+        maps = maps[0] if model.head == "both" else maps
+        cells = (torch.sigmoid(maps[:, 0]) > 0.5).sum((1, 2)).float().cpu()
+        chain = points[first : first + batch_size]
+        length = (chain[:, 1:] - chain[:, :-1]).norm(dim=-1).sum(-1) * maps.shape[-1] / 2
+        ratios.append(cells / length.clamp_min(1e-6))
+    model.train(was_training)
+    return float(torch.cat(ratios).median())

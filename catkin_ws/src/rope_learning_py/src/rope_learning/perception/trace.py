@@ -58,7 +58,9 @@ class TraceOptions:
     visited_delay: int = 3
     centre_min_field: float = 0.6
     centre_gain: float = 0.7
-    end_threshold: float = 0.3
+    # End peaks: local maxima of the end heatmap above end_threshold (0.7: two peaks in the median
+    # on the validation shard with a trained network; 0.3 gave six, along the rope and at kinks).
+    end_threshold: float = 0.7
     end_separation: float = 3.0
     start_radius: float = 3.0
     stop_probability: float = 0.3
@@ -467,24 +469,25 @@ def seeded_walk(
     maps: np.ndarray,
     prior: np.ndarray,
     options: TraceOptions | None = None,
-    tolerance: float = 0.2,
+    tolerance: float = 0.15,
+    end_reach: float = 3.0,
 ) -> np.ndarray:
     """The walk of :func:`trace`, started at the end peak nearest the first point of ``prior``
-    (B, 65, 2) (cells; a chain from elsewhere, for example the DSNT head's), kept where it reaches
-    another end with a length within ``tolerance`` of the mask's estimate, else ``prior`` itself;
-    in ``prior``'s ordering. Returns (B, 65, 2) cells."""
+    (B, 65, 2) (cells; a chain from elsewhere, for example the DSNT head's), kept where it ends
+    within ``end_reach`` cells of another end peak with a length within ``tolerance`` of the
+    mask's estimate, else ``prior`` itself; in ``prior``'s ordering. Returns (B, 65, 2) cells."""
     options = options or TraceOptions()
     maps = np.asarray(maps, np.float64)
     result = trace(maps, options, first_end=prior[:, 0])
+    peaks = end_peaks(maps[:, 1], options.end_threshold, options.end_separation, maps[:, 0])
     estimate = (maps[:, 0] > 0.5).sum((1, 2)) / options.mask_cells_per_length
     out = np.array(prior, np.float64, copy=True)
     for b in range(len(maps)):
-        good = (
-            result.status[b] == "end"
-            and abs(result.length_cells[b] / max(estimate[b], 1e-6) - 1.0) <= tolerance
-        )
-        if good:
-            walk = result.points[b]
+        walk = result.points[b]
+        others = peaks[b][np.hypot(*(peaks[b] - walk[0]).T) > options.end_separation]
+        at_end = len(others) > 0 and np.hypot(*(others - walk[-1]).T).min() <= end_reach
+        length_ok = abs(result.length_cells[b] / max(estimate[b], 1e-6) - 1.0) <= tolerance
+        if at_end and length_ok:
             forward = np.linalg.norm(walk - prior[b], axis=1).mean()
             backward = np.linalg.norm(walk[::-1] - prior[b], axis=1).mean()
             out[b] = walk if forward <= backward else walk[::-1]
