@@ -146,6 +146,8 @@ class DenseNet(nn.Module):
     def maps(self, image: torch.Tensor) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         """The head's maps: trace (B, 5, 112, 112) logits/values; dsnt (B, K, 56, 56) logits;
         both: the two as a tuple."""
+        if self.stem[0].weight.is_contiguous(memory_format=torch.channels_last):
+            image = image.contiguous(memory_format=torch.channels_last)
         x = self.stem(image)
         skips = []
         for i, block in enumerate(self.encoder):

@@ -37,8 +37,11 @@ STATUSES = ("end", "mask", "length")
 
 @dataclass
 class TraceOptions:
-    step: float = 1.0
-    lookahead: int = 3
+    # Steps of 2.5 cells, 2 steps ahead: on the validation shard (300 images, the shipped model)
+    # 40.4 mm RMS seeded at 13.7 ms per image, against 41.3 mm at 29.8 ms for steps of 1 cell,
+    # 3 ahead (batch 1, one core).
+    step: float = 2.5
+    lookahead: int = 2
     max_turn_deg: float = 90.0
     headings: int = 19
     sharp_turn_deg: float = 170.0
@@ -55,7 +58,7 @@ class TraceOptions:
     # than its minimum): the rope folded back onto itself, both strands in the same cells. The
     # walk turns back over its own cells, without the visited penalty for fold_free_steps steps.
     fold_free_steps: int = 8
-    visited_delay: int = 3
+    visited_delay: int = 2
     centre_min_field: float = 0.6
     centre_gain: float = 0.7
     # End peaks: local maxima of the end heatmap above end_threshold (0.7: two peaks in the median
@@ -221,6 +224,7 @@ def _walk(
             min_length / options.min_length_fraction, 1.0
         )
     offsets = np.linspace(-1.5, 1.5, 7)
+    reach = max(options.end_reach, 0.75 * options.step)  # a step must not jump over a peak
     far = options.step * np.arange(options.lookahead + 1, 2 * options.lookahead + 2)
     rows = np.arange(batch)
     for _ in range(steps):
@@ -296,7 +300,7 @@ def _walk(
             paths[b].append(new[b].copy())
             if length[b] >= min_length[b] and len(targets[b]):
                 gaps = np.hypot(*(targets[b] - new[b]).T)
-                if gaps.min() <= options.end_reach and not beyond[b]:
+                if gaps.min() <= reach and not beyond[b]:
                     paths[b].append(targets[b][int(np.argmin(gaps))].copy())
                     status[b] = "end"
                     active[b] = False
