@@ -14,10 +14,10 @@ gen() { [ -e "$2" ] || rosrun panda_bullet_sim generate_dataset --kind dynamics 
 gen 60 data/finetune/real_sequences_train.h5 5001
 gen 12 data/finetune/real_sequences_test.h5 6001
 gen 6 data/finetune/real_sequences_val.h5 6501
-# Pretraining: models/perception_cpu.pt continued on the plain renders with the appearance
+# Pretraining: models/perception_c2f_cpu.pt continued on the plain renders with the appearance
 # augmentation (no real-domain image, no label from it).
 rosrun rope_learning_py train_perception --config "$cfg/perception_cpu.yaml" --data data/perception.h5 \
-  --out runs/perception/perception_cpu_appearance --init models/perception_cpu.pt \
+  --out runs/perception/perception_cpu_appearance --init models/perception_c2f_cpu.pt \
   --appearance --appearance-basic --epochs 5 --learning-rate 0.0003 --threads 2
 pre=runs/perception/perception_cpu_appearance/checkpoint.pt
 ft() {  # name, extra finetune_perception arguments
@@ -63,7 +63,7 @@ pre=runs/perception/perception_cpu_appearance_e10/checkpoint.pt
 runs=runs/finetune_e10
 mkdir -p "$runs"
 rosrun rope_learning_py train_perception --config "$cfg/perception_cpu.yaml" --data data/perception.h5 \
-  --out "$(dirname "$pre")" --init models/perception_cpu.pt \
+  --out "$(dirname "$pre")" --init models/perception_c2f_cpu.pt \
   --appearance --appearance-basic --epochs 10 --learning-rate 0.0003 --threads 2
 ablation sigma4 temporal_sigma4 --sigma-px 4
 # Which factor of the real domain the pretraining fails on: the test sequences again (seed 6001,
@@ -83,7 +83,7 @@ pre=runs/perception/perception_cpu_colours/checkpoint.pt
 rosrun rope_learning_py train_perception --config "$cfg/perception_cpu.yaml" --data data/perception.h5 \
   --out "$(dirname "$pre")" --init runs/perception/perception_cpu_appearance_e10/checkpoint.pt \
   --appearance --epochs 4 --learning-rate 0.00015 --threads 2
-rosrun rope_learning_py eval_factors "${data[@]}" --model plain=models/perception_cpu.pt \
+rosrun rope_learning_py eval_factors "${data[@]}" --model plain=models/perception_c2f_cpu.pt \
   --model appearance_e10=runs/perception/perception_cpu_appearance_e10/checkpoint.pt --model colours=$pre \
   --out runs/finetune_factors --json | tee runs/finetune_factors/eval.json
 runs=runs/finetune_colours

@@ -20,11 +20,13 @@ rosrun rope_learning_py train_perception --config "$cfg/perception_cpu_teacher.y
 # The second round of pilots' settings for 18 epochs (measured, not shipped).
 rosrun rope_learning_py train_perception --config "$cfg/perception_cpu_aux.yaml" \
   --data data/perception.h5 --out runs/perception/perception_cpu_aux --threads 2
-for model in perception_cpu perception_direct_cpu; do
-  rosrun rope_learning_py export_checkpoint --kind perception --model "runs/perception/$model" \
-    --out models --name "$model"
-done
-for model in perception_cpu perception_direct_cpu; do
+# The coarse-to-fine network ships as perception_c2f_cpu (perception_cpu is the dense coarse stage,
+# dense_perception_experiments.sh).
+rosrun rope_learning_py export_checkpoint --kind perception --model runs/perception/perception_cpu \
+  --out models --name perception_c2f_cpu
+rosrun rope_learning_py export_checkpoint --kind perception --model runs/perception/perception_direct_cpu \
+  --out models --name perception_direct_cpu
+for model in perception_c2f_cpu perception_direct_cpu; do
   for split in train test; do
     if [ "$split" = train ]; then data=data/perception_00000.h5; else data=data/perception_test.h5; fi
     rosrun rope_learning_py eval_perception --model "models/$model.pt" --data "$data" \
@@ -32,7 +34,7 @@ for model in perception_cpu perception_direct_cpu; do
   done
 done
 mkdir -p runs/perception/teacher
-rosrun rope_learning_py eval_tracking --model phase1=models/perception_cpu.pt \
+rosrun rope_learning_py eval_tracking --model phase1=models/perception_c2f_cpu.pt \
   --model phase2=runs/perception/perception_cpu_teacher/checkpoint.pt --data data/perception_test.h5 \
   --errors-m 0 0.02 0.04 0.06 0.08 0.12 --out runs/perception/teacher \
   | tee runs/perception/teacher/tracking.txt
@@ -48,6 +50,6 @@ done | tee runs/perception/aux_eval/test.jsonl
 rosrun rope_learning_py eval_perception --model runs/perception/perception_cpu_aux/checkpoint.pt \
   --data data/perception_00000.h5 --json | tee runs/perception/aux_eval/train.json
 rosrun rope_learning_py bench_perception --threads 1 --presets cpu --batches 1 --min-seconds 6 \
-  --model runs/perception/perception_cpu_aux/checkpoint.pt --model models/perception_cpu.pt \
+  --model runs/perception/perception_cpu_aux/checkpoint.pt --model models/perception_c2f_cpu.pt \
   | tee runs/perception/aux_eval/bench.txt
 rosrun rope_learning_py bench_perception --json | tee runs/perception/bench.json

@@ -29,7 +29,7 @@ from rope_learning.perception.inference import CHECKPOINT_KIND
 from rope_learning.perception.model import perception_config
 from rope_learning.training.checkpoints import save_checkpoint
 
-MODEL = shipped_model("perception_cpu.pt")
+MODEL = shipped_model("perception_c2f_cpu.pt")  # finetuning needs a coarse_to_fine model
 
 
 def wavy(length_px: float, offset=(0.0, 0.0)) -> np.ndarray:

@@ -26,13 +26,30 @@ def _card(name: str) -> dict:
 
 def models_table() -> str:
     rows = ["| model | network | trained on | epochs | validation |", "|---|---|---|---|---|"]
-    for name in ("perception_cpu", "perception_direct_cpu"):
+    for name in ("perception_cpu", "perception_c2f_cpu", "perception_direct_cpu"):
         card = _card(name)
         m = card["metrics"]
+        network = f"{card['config']['kind']}, `{card['config']['preset']}`"
+        if card["config"]["kind"] == "dense":
+            network += f", heads `{card['config']['dense_head']}`, read by "
+            network += f"`{card['config']['trace_decoder']}`"
+        renders = "plain and real-domain" if card["data"].get("extra_data") else "plain"
+        validation = (
+            f"RMS {1000 * m['val_rms_m']:.1f} mm on {card['data']['validation_images']} images"
+        )
+        if card["config"]["kind"] == "dense":
+            # In training the validation read the maps by the config's decoder of then; the
+            # shipped decoder's figure is results/perception/validation_NAME.json.
+            shipped = json.loads(
+                (ROOT / "results" / "perception" / f"validation_{name}.json").read_text()
+            )
+            validation = (
+                f"RMS {1000 * shipped['rms_m']:.1f} mm on {shipped['images']} images "
+                f"(read by `{shipped['trace_decoder']}`)"
+            )
         rows.append(
-            f"| `{name}.pt` | {card['config']['kind']}, `{card['config']['preset']}` | "
-            f"{card['data']['train_images']} plain renders | {m['epoch']} | "
-            f"RMS {1000 * m['val_rms_m']:.1f} mm on {card['data']['validation_images']} images |"
+            f"| `{name}.pt` | {network} | "
+            f"{card['data']['train_images']} {renders} renders | {m['epoch']} | {validation} |"
         )
     card = _card("perception_real_cpu")
     images = sum(part["images"] for part in card["data"])
@@ -60,8 +77,10 @@ def perception_table() -> str:
         "|---|---|---|---|---|---|---|",
     ]
     for name, label in (
-        ("perception_cpu", "`perception_cpu.pt`"),
-        ("perception_cpu_sym8", "`perception_cpu.pt`, median of 8 symmetries"),
+        ("perception_cpu", "`perception_cpu.pt` (dense)"),
+        ("perception_cpu_sym8", "`perception_cpu.pt` (dense), median of 8 symmetries"),
+        ("perception_c2f_cpu", "`perception_c2f_cpu.pt` (coarse to fine)"),
+        ("perception_c2f_cpu_sym8", "`perception_c2f_cpu.pt`, median of 8 symmetries"),
         ("perception_direct_cpu", "`perception_direct_cpu.pt` (direct regression)"),
     ):
         r = json.loads((ROOT / "results" / "perception" / f"test_{name}.json").read_text())
