@@ -41,6 +41,7 @@ from rope_learning.perception.chains import (
     orient_like,
     subsample,
 )
+from rope_learning.perception.model import pooled_blocks
 
 DENSE_HEADS = ("trace", "dsnt", "both")
 
@@ -148,13 +149,8 @@ class DenseNet(nn.Module):
         both: the two as a tuple."""
         if self.stem[0].weight.is_contiguous(memory_format=torch.channels_last):
             image = image.contiguous(memory_format=torch.channels_last)
-        x = self.stem(image)
-        skips = []
-        for i, block in enumerate(self.encoder):
-            if i > 0:
-                x = F.max_pool2d(x, 2)
-            x = block(x)
-            skips.append(x)
+        skips = pooled_blocks(self.stem(image), self.encoder)
+        x = skips[-1]
         for step, block in enumerate(self.decoder):
             skip = skips[3 - step]
             x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)

@@ -162,12 +162,8 @@ class Backbone(nn.Module):
         if self.coord_channels:
             image = torch.cat([image, _coordinates(image)], 1)
         x = self.stem(image) if self.stem is not None else image
-        features = []
-        for i, block in enumerate(self.blocks):
-            if i > 0:
-                x = F.max_pool2d(x, 2)
-            x = block(x)
-            features.append(x)
+        features = pooled_blocks(x, self.blocks)
+        x = features[-1]
         if x.shape[-1] < self.head_pool or x.shape[-2] < self.head_pool:
             raise ValueError(
                 f"head_pool {self.head_pool} is larger than block 5's "
@@ -177,6 +173,17 @@ class Backbone(nn.Module):
 
     def conv_layers(self) -> list[nn.Conv2d]:
         return [m for m in self.modules() if isinstance(m, nn.Conv2d)]
+
+
+def pooled_blocks(x: torch.Tensor, blocks: nn.ModuleList) -> list[torch.Tensor]:
+    """Runs ``blocks`` in turn, each but the first after a 2 x 2 max pool; every block's output."""
+    outputs = []
+    for i, block in enumerate(blocks):
+        if i > 0:
+            x = F.max_pool2d(x, 2)
+        x = block(x)
+        outputs.append(x)
+    return outputs
 
 
 def _coordinates(image: torch.Tensor) -> torch.Tensor:
