@@ -16,7 +16,9 @@ gen --count 6000 --seed 8001 --domain real --out data/perception_real.h5
 # Fresh test sets: seeds never used for training.
 gen --count 1000 --seed 7101 --out data/perception_test_fresh.h5
 gen --count 1000 --seed 7102 --domain real --out data/perception_test_real.h5
-# The pilots, one thread each, side by side, the same data and about the same wall-clock time.
+gen --count 1000 --seed 2001 --out data/perception_test.h5  # the older test set (Table I)
+# The pilots, one thread each, side by side, the same data and about the same wall-clock time (the
+# measured trace pilot had a 5-epoch schedule and was stopped after 3; --epochs 3 anneals over 3).
 rosrun rope_learning_py train_perception --config "$cfg/perception_dense_dsnt_pilot.yaml" \
   --data data/perception.h5 --out "$out/dsnt_pilot" --threads 1 &
 rosrun rope_learning_py train_perception --config "$cfg/perception_dense_trace_pilot.yaml" \
@@ -40,8 +42,10 @@ for decoder in place walk dsnt seeded; do
     --data data/perception_00010.h5 --trace-decoder "$decoder" --json
 done | tee "$out/decoders_validation.jsonl"
 rosrun rope_learning_py export_checkpoint --kind perception --model "$out/dense_cpu" \
-  --out models --name perception_cpu
+  --out models --name perception_cpu --trace-decoder seeded
 # Table I on the fresh test sets, by self-crossings, beside the other networks.
+rosrun rope_learning_py eval_perception --model models/perception_cpu.pt \
+  --data data/perception_00010.h5 --json > results/perception/validation_perception_cpu.json
 for model in perception_cpu perception_c2f_cpu perception_direct_cpu; do
   for split in fresh real; do
     rosrun rope_learning_py eval_perception --model "models/$model.pt" \
@@ -49,6 +53,11 @@ for model in perception_cpu perception_c2f_cpu perception_direct_cpu; do
       > "results/perception/fresh_${model}_$split.json"
   done
 done
-rosrun rope_learning_py bench_perception --threads 1 --presets cpu --batches 1 --min-seconds 6 \
+for symmetries in 1 8; do
+  suffix=""; if [ "$symmetries" = 8 ]; then suffix=_sym8; fi
+  rosrun rope_learning_py eval_perception --model models/perception_cpu.pt --data data/perception_test.h5 \
+    --symmetries "$symmetries" --json > "results/perception/test_perception_cpu$suffix.json"
+done
+rosrun rope_learning_py bench_perception --threads 1 --presets cpu --batches 1 --min-seconds 8 \
   --model models/perception_cpu.pt --model models/perception_c2f_cpu.pt \
   --data data/perception_test_fresh.h5 | tee "$out/bench.txt"
