@@ -154,32 +154,15 @@ def test_photo_split_holds_back_every_fifth(tmp_path):
         photo_paths(tmp_path / "nowhere")
 
 
-def real_sequences(out: pathlib.Path, seed: int, *extra) -> pathlib.Path:
-    """Three real-domain sequences of three actions (generate_dataset, more arguments ``extra``)."""
-    result = rosrun(
-        "panda_bullet_sim",
-        "generate_dataset",
-        "--kind",
-        "dynamics",
-        "--domain",
-        "real",
-        "--count",
-        3,
-        "--steps",
-        3,
-        "--seed",
-        seed,
-        "--out",
-        out,
-        *extra,
-    )
-    assert result.returncode == 0, result.stderr
-    return out
+def real_sequences(make_dataset, out: pathlib.Path, seed: int, *extra) -> pathlib.Path:
+    """Three real-domain sequences of three actions (conftest's generate_dataset, more arguments
+    ``extra``)."""
+    return make_dataset(out, "dynamics", 3, seed, "--domain", "real", *extra, steps=3)
 
 
 @pytest.fixture(scope="module")
-def sequences(tmp_path_factory):
-    return real_sequences(tmp_path_factory.mktemp("seq") / "real.h5", 11)
+def sequences(tmp_path_factory, make_dataset):
+    return real_sequences(make_dataset, tmp_path_factory.mktemp("seq") / "real.h5", 11)
 
 
 def test_sequences_load_as_frames_and_neighbouring_pairs(sequences, tmp_path):
@@ -381,9 +364,13 @@ def test_finetune_and_evaluation_tools_end_to_end(sequences, tmp_path):
     assert missing.returncode == 1 and "eval_photo_perception:" in missing.stderr
 
 
-def test_eval_factors_compares_the_same_states_with_a_factor_hidden(sequences, tmp_path):
-    hidden = real_sequences(tmp_path / "no_arm.h5", 11, "--real-without", "arm,colours")
-    other = real_sequences(tmp_path / "other.h5", 12)
+def test_eval_factors_compares_the_same_states_with_a_factor_hidden(
+    sequences, tmp_path, make_dataset
+):
+    hidden = real_sequences(
+        make_dataset, tmp_path / "no_arm.h5", 11, "--real-without", "arm,colours"
+    )
+    other = real_sequences(make_dataset, tmp_path / "other.h5", 12)
     result = rosrun(
         "rope_learning_py",
         "eval_factors",
