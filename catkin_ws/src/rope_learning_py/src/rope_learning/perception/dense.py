@@ -41,7 +41,7 @@ from rope_learning.perception.chains import (
     orient_like,
     subsample,
 )
-from rope_learning.perception.model import pooled_blocks
+from rope_learning.perception.model import cell_centres, pooled_blocks
 
 DENSE_HEADS = ("trace", "dsnt", "both")
 
@@ -77,7 +77,6 @@ DENSE_COMMON: dict[str, Any] = {
 
 TRACE_DECODERS = ("place", "walk", "dsnt", "seeded")
 
-MAP_CELLS = 112
 TRACE_CHANNELS = 5  # mask, ends, cos 2 phi, sin 2 phi, place along the rope
 
 
@@ -194,13 +193,6 @@ def trace_probabilities(maps: torch.Tensor) -> np.ndarray:
         [torch.sigmoid(maps[:, :2]), maps[:, 2:4], torch.sigmoid(maps[:, 4:5])], 1
     )
     return probabilities.detach().float().cpu().numpy()
-
-
-def cell_centres(height: int, width: int, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """The normalised x (W,) and y (H,) of the cell centres of an H x W map."""
-    xs = (torch.arange(width, device=like.device, dtype=like.dtype) * 2 + 1) / width - 1
-    ys = (torch.arange(height, device=like.device, dtype=like.dtype) * 2 + 1) / height - 1
-    return xs, ys
 
 
 def soft_argmax(logits: torch.Tensor) -> torch.Tensor:

@@ -186,11 +186,18 @@ def pooled_blocks(x: torch.Tensor, blocks: nn.ModuleList) -> list[torch.Tensor]:
     return outputs
 
 
+def cell_centres(height: int, width: int, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The normalised x (W,) and y (H,) of the cell centres of an H x W map (``like``'s device
+    and dtype)."""
+    xs = (torch.arange(width, device=like.device, dtype=like.dtype) * 2 + 1) / width - 1
+    ys = (torch.arange(height, device=like.device, dtype=like.dtype) * 2 + 1) / height - 1
+    return xs, ys
+
+
 def _coordinates(image: torch.Tensor) -> torch.Tensor:
     """The normalised x and y of every pixel (B, 2, H, W) (CoordConv)."""
     batch, _, height, width = image.shape
-    xs = (torch.arange(width, device=image.device, dtype=image.dtype) * 2 + 1) / width - 1
-    ys = (torch.arange(height, device=image.device, dtype=image.dtype) * 2 + 1) / height - 1
+    xs, ys = cell_centres(height, width, image)
     grid = torch.stack([xs[None, :].expand(height, width), ys[:, None].expand(height, width)])
     return grid[None].expand(batch, -1, -1, -1)
 

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-STATUSES = ("end", "mask", "length")
+from rope_learning.perception.chains import interpolate_chain, orient_like
 
 
 @dataclass
@@ -522,8 +522,6 @@ def trace_maps(
         raise ValueError(f"trace decoder is {decoder!r}, expected 'place', 'walk' or 'seeded'")
     points = torch.from_numpy(cells_to_normalized(cells, cells_per_map)).float()
     if coarse is not None:
-        from rope_learning.perception.chains import interpolate_chain, orient_like
-
         seed = coarse.to(points)
         if seed.shape[1] != points.shape[1]:
             seed = interpolate_chain(seed, points.shape[1])
