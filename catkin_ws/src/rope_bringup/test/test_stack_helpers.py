@@ -192,7 +192,7 @@ echo "idle returned $?"
     assert "relay exited; see" in output, output
     assert "idle returned 1" in output
     log = (tmp_path / "logs" / "relay.log").read_text()
-    assert "~marker_width_m is -1.0, expected a positive width" in log, log
+    assert "~marker_width_m is -1.0, expected above 0.0" in log, log
     assert not master_online(port)
 
 
@@ -227,3 +227,23 @@ echo STARTED
     os.killpg(first.pid, signal.SIGINT)
     finish(first, tmp_path / "first", 60)
     assert not alive(relay)
+
+
+def test_a_wait_gives_up_as_soon_as_the_node_it_waits_for_exits(tmp_path):
+    port = free_port()
+    began = time.monotonic()
+    proc = start_script(
+        """
+stack_start_master 20
+stack_start_node relay rope_common rope_state_relay _marker_widht_m:=0.01
+stack_wait_topic /rope_state_out 60
+echo "wait returned $?"
+""",
+        tmp_path,
+        port,
+    )
+    output, _ = proc.communicate(timeout=90)
+    assert "wait returned 1" in output, output
+    assert time.monotonic() - began < 40, output  # not the 60 s timeout
+    assert "relay exited" in output
+    assert "unknown parameter ~marker_widht_m" in output  # the end of its log, shown

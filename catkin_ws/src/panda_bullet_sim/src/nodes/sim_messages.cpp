@@ -6,21 +6,17 @@
 #include <ros/ros.h>
 #include <sensor_msgs/image_encodings.h>
 
+#include "rope_common/node_params.h"
+
 namespace panda_bullet_sim {
 
 using panda_model::kJointNames;
 
 Eigen::Vector3d vectorParam(ros::NodeHandle& nh, const std::string& name,
                             const Eigen::Vector3d& fallback) {
-  std::vector<double> v;
-  if (!nh.getParam(name, v)) {
-    ROS_INFO_STREAM("~" << name << " = [" << fallback.transpose() << "] (default)");
-    return fallback;
-  }
-  if (v.size() != 3) {
-    ROS_FATAL_STREAM("~" << name << " has " << v.size() << " values, expected 3");
-    throw std::invalid_argument(name);
-  }
+  const std::vector<double> v = rope_common::loggedParam(
+      nh, name, std::vector<double>{fallback.x(), fallback.y(), fallback.z()},
+      {[](const std::vector<double>& x) { return x.size() == 3; }, "3 numbers (x, y, z)"});
   return {v[0], v[1], v[2]};
 }
 

@@ -19,7 +19,7 @@
 namespace panda_bullet_sim {
 
 /// `~name` as three numbers, or `fallback` when unset (logged either way); throws
-/// std::invalid_argument naming the parameter when it has another length.
+/// rope_common::ParamError naming the parameter when it is not a list of three numbers.
 Eigen::Vector3d vectorParam(ros::NodeHandle& nh, const std::string& name,
                             const Eigen::Vector3d& fallback);
 

@@ -34,48 +34,43 @@ namespace {
 using panda_model::JointTrajectory;
 using panda_model::TrajectoryCheck;
 
-template <typename T>
-T param(ros::NodeHandle& pnh, const std::string& name, const T& fallback) {
-  return rope_common::loggedParam(pnh, name, fallback);
-}
+using rope_common::above;
+using rope_common::atLeast;
+using rope_common::loggedParam;
 
 class SimNode {
  public:
   SimNode(ros::NodeHandle& nh, ros::NodeHandle& pnh)
       : nh_(nh), action_server_(nh, "panda/follow_trajectory", false) {
-    std::string params_file = param<std::string>(
+    std::string params_file = loggedParam<std::string>(
         pnh, "rope_params", ros::package::getPath("panda_bullet_sim") + "/config/rope.yaml");
-    std::vector<std::string> overrides;
-    pnh.getParam("rope_overrides", overrides);
+    const auto overrides =
+        loggedParam<std::vector<std::string>>(pnh, "rope_overrides", std::vector<std::string>{});
     RopeParams rope = loadRopeParams(params_file, overrides);
-    double workspace_m = 0.0;
-    if (nh.getParam("/workspace_m", workspace_m)) rope.workspace_m = workspace_m;
+    rope.workspace_m = loggedParam(nh, "/workspace_m", rope.workspace_m, above(0.0));
     rope.validate();
     ROS_INFO_STREAM("rope parameters:\n" << rope.toYaml());
-    seed_ = static_cast<unsigned>(param<int>(pnh, "seed", 0));
-    rate_hz_ = param<double>(pnh, "publish_rate_hz", 10.0);
-    real_time_factor_ = param<double>(pnh, "real_time_factor", 1.0);
-    clock_rate_hz_ = param<double>(pnh, "clock_rate_hz", 100.0);
-    if (!(clock_rate_hz_ > 0.0)) throw std::invalid_argument("~clock_rate_hz must be positive");
-    capture_radius_m_ = param<double>(pnh, "grasp_capture_radius_m", 0.02);
-    publish_topdown_ = param<bool>(pnh, "publish_topdown", false);
-    stretch_reset_s_ = param<double>(pnh, "stretch_reset_s", 5.0);
-    if (!(stretch_reset_s_ > 0.0)) throw std::invalid_argument("~stretch_reset_s must be positive");
-    pause_timeout_s_ = param<double>(pnh, "pause_timeout_s", 60.0);
-    if (!(pause_timeout_s_ > 0.0)) throw std::invalid_argument("~pause_timeout_s must be positive");
-    nh.param("/use_sim_time", use_sim_time_, false);
-    if (!(rate_hz_ > 0.0)) throw std::invalid_argument("~publish_rate_hz must be positive");
-    if (!(real_time_factor_ >= 0.0)) throw std::invalid_argument("~real_time_factor must be >= 0");
+    seed_ = static_cast<unsigned>(loggedParam(pnh, "seed", 0, atLeast(0)));
+    rate_hz_ = loggedParam(pnh, "publish_rate_hz", 10.0, above(0.0));
+    real_time_factor_ = loggedParam(pnh, "real_time_factor", 1.0, atLeast(0.0));
+    clock_rate_hz_ = loggedParam(pnh, "clock_rate_hz", 100.0, above(0.0));
+    capture_radius_m_ = loggedParam(pnh, "grasp_capture_radius_m", 0.02, above(0.0));
+    publish_topdown_ = loggedParam(pnh, "publish_topdown", false);
+    stretch_reset_s_ = loggedParam(pnh, "stretch_reset_s", 5.0, above(0.0));
+    pause_timeout_s_ = loggedParam(pnh, "pause_timeout_s", 60.0, above(0.0));
+    use_sim_time_ = loggedParam(nh, "/use_sim_time", false);
 
     Eigen::Isometry3d base = defaultBaseInTable();
     base.translation() = vectorParam(pnh, "base_position_m", base.translation());
-    const double base_yaw = param<double>(pnh, "base_yaw_rad", 0.0);
+    const double base_yaw = loggedParam(pnh, "base_yaw_rad", 0.0);
     base.linear() = Eigen::AngleAxisd(base_yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     PerspectiveCamera defaults = defaultPerspectiveCamera();
     camera_ = PerspectiveCamera::lookingAt(
         vectorParam(pnh, "camera_eye_m", defaults.pose_in_table.translation()),
         vectorParam(pnh, "camera_target_m", Eigen::Vector3d::Zero()));
-    const std::string domain = param<std::string>(pnh, "domain", "plain");
+    const std::string domain =
+        loggedParam<std::string>(pnh, "domain", "plain", rope_common::oneOf({"plain", "real"}));
+    rope_common::rejectUnknownParams(pnh);
 
     world_ = std::make_unique<RopeWorld>(rope);
     kinematics_ = PandaKinematics(base);

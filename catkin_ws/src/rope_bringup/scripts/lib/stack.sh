@@ -93,9 +93,24 @@ stack_start_node() {
   stack_spawn "$name" rosrun "$package" "$executable" "__name:=$name" "$@"
 }
 
+# _stack_wait KIND NAME TIMEOUT_S: ros_wait.py for KIND NAME, giving up early when the process
+# started last (the one that should bring it up) has exited; then the end of its log is shown.
+_stack_wait() {
+  local kind="$1" name="$2" timeout="$3" watch=()
+  local last=$((${#STACK_PGIDS[@]} - 1))
+  if [ "$last" -ge 0 ]; then watch=(--while-alive "${STACK_PGIDS[$last]}"); fi
+  python "$STACK_LIB_DIR/ros_wait.py" "$kind" "$name" --timeout "$timeout" "${watch[@]}" && return 0
+  if [ "$last" -ge 0 ] && ! _stack_group_alive "${STACK_PGIDS[$last]}"; then
+    local log="$STACK_RUN_DIR/logs/${STACK_NAMES[$last]}.log"
+    stack_log "${STACK_NAMES[$last]} exited; the end of $log:"
+    tail -n 20 "$log" >&2
+  fi
+  return 1
+}
+
 # stack_wait_topic TOPIC [TIMEOUT_S]: until a publisher of TOPIC is registered.
 stack_wait_topic() {
-  python "$STACK_LIB_DIR/ros_wait.py" topic "$1" --timeout "${2:-20}" || {
+  _stack_wait topic "$1" "${2:-20}" || {
     stack_log "no publisher of $1; node logs are in $STACK_RUN_DIR/logs"
     return 1
   }
@@ -103,7 +118,7 @@ stack_wait_topic() {
 
 # stack_wait_service SERVICE [TIMEOUT_S]: until SERVICE is registered.
 stack_wait_service() {
-  python "$STACK_LIB_DIR/ros_wait.py" service "$1" --timeout "${2:-20}" || {
+  _stack_wait service "$1" "${2:-20}" || {
     stack_log "no service $1; node logs are in $STACK_RUN_DIR/logs"
     return 1
   }

@@ -12,6 +12,7 @@
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_listener.h>
 
+#include "rope_common/node_params.h"
 #include "rope_estimator_cpp/topdown_rectifier.h"
 
 namespace rope_estimator_cpp {
@@ -28,15 +29,11 @@ Eigen::Isometry3d toEigen(const geometry_msgs::Transform& t) {
 class RectifyNode {
  public:
   RectifyNode(ros::NodeHandle& nh, ros::NodeHandle& pnh) : listener_(tf_) {
-    double workspace_m = 1.0;
-    if (nh.getParam("/workspace_m", workspace_m))
-      ROS_INFO("/workspace_m = %g", workspace_m);
-    else
-      ROS_INFO("/workspace_m = %g (default)", workspace_m);
-    int size_px = 224;
-    pnh.param("size_px", size_px, 224);
-    pnh.param<std::string>("table_frame", table_frame_, "table");
-    ROS_INFO("~size_px = %d, ~table_frame = %s", size_px, table_frame_.c_str());
+    using rope_common::loggedParam;
+    const double workspace_m = loggedParam(nh, "/workspace_m", 1.0, rope_common::above(0.0));
+    const int size_px = loggedParam(pnh, "size_px", 224, rope_common::atLeast(8));
+    table_frame_ = loggedParam<std::string>(pnh, "table_frame", "table");
+    rope_common::rejectUnknownParams(pnh);
     topdown_ = std::make_unique<rope_common::TopDownCamera>(workspace_m, size_px);
     pub_ = nh.advertise<sensor_msgs::Image>("camera/image_topdown", 2);
     info_sub_ = nh.subscribe("camera/camera_info", 2, &RectifyNode::onInfo, this);

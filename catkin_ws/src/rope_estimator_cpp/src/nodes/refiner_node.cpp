@@ -19,6 +19,7 @@
 #include <sensor_msgs/image_encodings.h>
 #include <visualization_msgs/MarkerArray.h>
 
+#include "rope_common/node_params.h"
 #include "rope_common/rope_markers.h"
 #include "rope_common/rope_msgs_conversions.h"
 #include "rope_common/topdown_camera.h"
@@ -30,59 +31,32 @@ namespace {
 class RefinerNode {
  public:
   RefinerNode(ros::NodeHandle& nh, ros::NodeHandle& pnh) {
-    double workspace_m = 1.0;
-    ROS_INFO("/workspace_m = %g%s", nh.param("/workspace_m", workspace_m, 1.0) ? workspace_m : 1.0,
-             nh.hasParam("/workspace_m") ? "" : " (default)");
+    using rope_common::atLeast;
+    using rope_common::loggedParam;
+    const double workspace_m = loggedParam(nh, "/workspace_m", 1.0, rope_common::above(0.0));
     camera_ = std::make_unique<rope_common::TopDownCamera>(workspace_m, 224);
     RopeRefinerOptions options;
-    std::string loss;
-    pnh.param<std::string>("loss", loss, "gmm");
-    if (loss != "gmm" && loss != "l2")
-      throw std::invalid_argument("~loss is '" + loss + "', expected gmm or l2");
+    const std::string loss =
+        loggedParam<std::string>(pnh, "loss", "gmm", rope_common::oneOf({"gmm", "l2"}));
     options.loss.kind = loss == "gmm" ? LossKind::kGmm : LossKind::kL2;
-    pnh.param("sigma_px", options.loss.sigma_px, options.loss.sigma_px);
-    pnh.param("iterations", options.max_iterations, options.max_iterations);
-    pnh.param("rigid_iterations", options.rigid_iterations, options.rigid_iterations);
-    pnh.param("model_refresh", options.model_refresh, options.model_refresh);
-    pnh.param("slide_px", options.slide_px, options.slide_px);
-    if (!(options.slide_px >= 0.0))
-      throw std::invalid_argument("~slide_px is " + std::to_string(options.slide_px) +
-                                  ", expected >= 0");
-    if (options.max_iterations < 1 || options.rigid_iterations < 0 || options.model_refresh < 1)
-      throw std::invalid_argument(
-          "~iterations is " + std::to_string(options.max_iterations) + ", ~rigid_iterations " +
-          std::to_string(options.rigid_iterations) + ", ~model_refresh " +
-          std::to_string(options.model_refresh) + ": expected >= 1, >= 0 and >= 1");
-    pnh.param("clip_occlusion", options.loss.clip_occlusion, options.loss.clip_occlusion);
-    double rope_length_m = 0.0;
-    pnh.param("rope_length_m", rope_length_m, 0.0);
-    pnh.param("rope_length_weight", options.regularizer.rope_length_weight,
-              options.regularizer.rope_length_weight);
-    if (!(rope_length_m >= 0.0) || !(options.regularizer.rope_length_weight >= 0.0))
-      throw std::invalid_argument("~rope_length_m is " + std::to_string(rope_length_m) +
-                                  " and ~rope_length_weight " +
-                                  std::to_string(options.regularizer.rope_length_weight) +
-                                  ": expected >= 0 (0 m: unknown)");
+    options.loss.sigma_px =
+        loggedParam(pnh, "sigma_px", options.loss.sigma_px, rope_common::above(0.0));
+    options.max_iterations = loggedParam(pnh, "iterations", options.max_iterations, atLeast(1));
+    options.rigid_iterations =
+        loggedParam(pnh, "rigid_iterations", options.rigid_iterations, atLeast(0));
+    options.model_refresh = loggedParam(pnh, "model_refresh", options.model_refresh, atLeast(1));
+    options.slide_px = loggedParam(pnh, "slide_px", options.slide_px, atLeast(0.0));
+    options.loss.clip_occlusion = loggedParam(pnh, "clip_occlusion", options.loss.clip_occlusion);
+    // 0 m: the rope's length is unknown, the image decides.
+    const double rope_length_m = loggedParam(pnh, "rope_length_m", 0.0, atLeast(0.0));
+    options.regularizer.rope_length_weight = loggedParam(
+        pnh, "rope_length_weight", options.regularizer.rope_length_weight, atLeast(0.0));
     options.regularizer.rope_length_px = rope_length_m * camera_->sizePx() / workspace_m;
-    ROS_INFO("~rope_length_m = %g (%g px)%s, ~rope_length_weight = %g", rope_length_m,
-             options.regularizer.rope_length_px,
-             rope_length_m > 0.0 ? "" : ": unknown, the image decides",
-             options.regularizer.rope_length_weight);
-    pnh.param("match_tolerance_s", match_tolerance_s_, 1.0);
-    pnh.param("keep_better", keep_better_, false);
-    pnh.param("track_predicted", track_predicted_, false);
-    pnh.param("predicted_hold_s", predicted_hold_s_, 3.0);
-    if (!(predicted_hold_s_ > 0.0))
-      throw std::invalid_argument("~predicted_hold_s is " + std::to_string(predicted_hold_s_) +
-                                  ", expected > 0");
-    ROS_INFO(
-        "~loss = %s, ~sigma_px = %g, ~iterations = %d, ~rigid_iterations = %d, ~model_refresh = "
-        "%d, "
-        "~slide_px = %g, ~clip_occlusion = %d, ~match_tolerance_s = %g, ~keep_better = %d, "
-        "~track_predicted = %d, ~predicted_hold_s = %g",
-        loss.c_str(), options.loss.sigma_px, options.max_iterations, options.rigid_iterations,
-        options.model_refresh, options.slide_px, options.loss.clip_occlusion, match_tolerance_s_,
-        keep_better_, track_predicted_, predicted_hold_s_);
+    match_tolerance_s_ = loggedParam(pnh, "match_tolerance_s", 1.0, atLeast(0.0));
+    keep_better_ = loggedParam(pnh, "keep_better", false);
+    track_predicted_ = loggedParam(pnh, "track_predicted", false);
+    predicted_hold_s_ = loggedParam(pnh, "predicted_hold_s", 3.0, rope_common::above(0.0));
+    rope_common::rejectUnknownParams(pnh);
     refiner_ = std::make_unique<RopeRefiner>(options);
     state_pub_ = nh.advertise<rope_msgs::RopeState>("rope/state", 5);
     markers_pub_ = nh.advertise<visualization_msgs::MarkerArray>("rope/markers", 2);

@@ -31,9 +31,13 @@ namespace {
 using rope_common::RopePoints;
 using Status = rope_msgs::PlannerStatus;
 
+using rope_common::above;
+using rope_common::atLeast;
+
 template <typename T>
-T param(ros::NodeHandle& pnh, const std::string& name, const T& fallback) {
-  return rope_common::loggedParam(pnh, name, fallback);
+T param(ros::NodeHandle& pnh, const std::string& name, const T& fallback,
+        const rope_common::ParamCheck<T>& check = {}) {
+  return rope_common::loggedParam(pnh, name, fallback, check);
 }
 
 class MppiNode {
@@ -57,8 +61,8 @@ class MppiNode {
     TrialParams trial;
     trial.goal_tolerance_m = param(pnh, "goal_tolerance_m", trial.goal_tolerance_m);
     trial.max_steps = param(pnh, "max_steps", trial.max_steps);
-    settle_time_s_ = param(pnh, "settle_time_s", 1.0);
-    retry_wait_s_ = param(pnh, "retry_wait_s", 1.0);
+    settle_time_s_ = param(pnh, "settle_time_s", 1.0, atLeast(0.0));
+    retry_wait_s_ = param(pnh, "retry_wait_s", 1.0, above(0.0));
     // A policy that keeps choosing actions the arm cannot do (greedy on the same unreachable
     // node, say) would otherwise never end its trial: failures are not steps.
     trial.max_failed_actions = param(pnh, "max_failed_actions", trial.max_failed_actions);
@@ -75,19 +79,19 @@ class MppiNode {
     exec.carry_speed_fraction = param(pnh, "carry_speed_fraction", exec.carry_speed_fraction);
     exec.descend_speed_fraction = param(pnh, "descend_speed_fraction", exec.descend_speed_fraction);
     exec.validate();
-    double workspace_m = 1.0;
-    nh.param("/workspace_m", workspace_m, 1.0);
-    half_workspace_m_ = workspace_m / 2.0;
-
-    executor_ =
-        std::make_unique<ActionExecutor>(panda_model::PandaKinematics(arm_.baseInTable()), exec);
+    half_workspace_m_ = param(nh, "/workspace_m", 1.0, above(0.0)) / 2.0;
     // Where a grasp just found no rope, or the executor refused to go, is left out for the next
     // ~failed_grasp_memory plans: the estimate there is likely wrong, and the same plan again
     // would fail the same way.
     trial.failed_grasp_radius_m = param(pnh, "failed_grasp_radius_m", trial.failed_grasp_radius_m);
     trial.failed_grasp_memory = param(pnh, "failed_grasp_memory", trial.failed_grasp_memory);
     trial.policy = param<std::string>(pnh, "policy", trial.policy);
-    trial_ = std::make_unique<TrialController>(trial);
+    rope_common::rejectUnknownParams(pnh);
+    trial_ = std::make_unique<TrialController>(trial);  // checks the trial's parameters
+
+    // Waits for the arm's base in TF (30 s at most).
+    executor_ =
+        std::make_unique<ActionExecutor>(panda_model::PandaKinematics(arm_.baseInTable()), exec);
     const MppiPlanner::Reachable reachable = [this](const Eigen::Vector2d& p) {
       {
         std::lock_guard<std::mutex> lock(mutex_);
@@ -177,9 +181,13 @@ class MppiNode {
         max_steps = trial_->maxSteps();
         tolerance = trial_->goalToleranceM();
       }
-      pnh.getParam("max_steps", max_steps);
-      pnh.getParam("goal_tolerance_m", tolerance);
-      pnh.getParam("policy", policy);
+      try {
+        max_steps = rope_common::loggedParam(pnh, "max_steps", max_steps);
+        tolerance = rope_common::loggedParam(pnh, "goal_tolerance_m", tolerance);
+        policy = rope_common::loggedParam(pnh, "policy", policy);
+      } catch (const rope_common::ParamError& error) {
+        throw rope_common::MessageError(std::string("goal not taken: ") + error.what());
+      }
       {
         std::lock_guard<std::mutex> lock(mutex_);
         try {
