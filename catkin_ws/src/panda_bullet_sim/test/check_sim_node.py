@@ -19,6 +19,7 @@ from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
 from rope_common.testing import LatestMessages
 from rope_msgs.msg import (
     FollowTrajectoryAction,
+    FollowTrajectoryActionResult,
     FollowTrajectoryGoal,
     FollowTrajectoryResult,
     RopeState,
@@ -58,6 +59,16 @@ class SimNodeTest(unittest.TestCase):
         deadline = time.monotonic() + 60.0
         while not cls.arm.wait_for_server(rospy.Duration(0.5)):
             assert time.monotonic() < deadline, "no /panda/follow_trajectory within 60 s"
+        # Every result the server sends, by goal id, read from the topic itself: rospy's client
+        # has once (in CI, beside another rostest) left a goal ACTIVE for 60 s after a pull that
+        # the server aborts at once; this tells a result the client missed from one never sent.
+        cls.results: dict[str, FollowTrajectoryActionResult] = {}
+        cls.results_sub = rospy.Subscriber(
+            "/panda/follow_trajectory/result",
+            FollowTrajectoryActionResult,
+            lambda msg: cls.results.__setitem__(msg.status.goal_id.id, msg),
+            queue_size=10,
+        )
         cls.topics = LatestMessages(
             {
                 topic: (topic, kind)
@@ -85,13 +96,26 @@ class SimNodeTest(unittest.TestCase):
             # rospy's action client can miss the answer to a goal the server refuses at once
             # ("a goal handle that we're not tracking"): a goal still pending after 10 s was
             # never heard of again, and is sent once more.
-            if not resent and self.arm.get_state() == GoalStatus.PENDING:
+            state = self.arm.get_state()
+            if not resent and state == GoalStatus.PENDING:
                 if time.monotonic() - start > 10.0:
                     rospy.logwarn("no answer to the trajectory goal in 10 s: sending it again")
                     self.arm.send_goal(goal)
                     resent = True
+            sent = self.results.get(self.arm.gh.comm_state_machine.action_goal.goal_id.id)
+            if sent is not None and time.monotonic() - start > 2.0:
+                rospy.logwarn(
+                    "the server's result (status %d) is on the topic but the client is in state "
+                    "%d: taking the topic's",
+                    sent.status.status,
+                    state,
+                )
+                return sent.result
             self.assertLess(
-                time.monotonic(), deadline, f"no trajectory result within {timeout_s} s"
+                time.monotonic(),
+                deadline,
+                f"no trajectory result within {timeout_s} s (client state {state}, "
+                f"{len(self.results)} results from the server so far)",
             )
         return self.arm.get_result()
 
