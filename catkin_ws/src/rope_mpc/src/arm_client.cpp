@@ -1,10 +1,12 @@
 #include "rope_mpc/arm_client.h"
 
 #include <algorithm>
+#include <sstream>
 
 #include <ros/ros.h>
 #include <std_srvs/SetBool.h>
 
+#include "rope_common/service_call.h"
 #include "rope_msgs/Grasp.h"
 #include "rope_msgs/Release.h"
 
@@ -12,8 +14,10 @@ namespace rope_mpc {
 
 using panda_model::kJointNames;
 
-ArmClient::ArmClient(ros::NodeHandle& nh)
-    : tf_listener_(tf_buffer_),
+ArmClient::ArmClient(ros::NodeHandle& nh, double service_timeout_s)
+    : nh_(nh),
+      service_timeout_s_(service_timeout_s),
+      tf_listener_(tf_buffer_),
       trajectory_client_(nh, "panda/follow_trajectory", true),
       joints_sub_(nh.subscribe("joint_states", 5, &ArmClient::onJoints, this)) {}
 
@@ -68,8 +72,29 @@ std::string ArmClient::runTrajectory(const ExecutionStep& s) {
     p.time_from_start = ros::Duration(point.time_from_start_s);
     goal.trajectory.points.push_back(p);
   }
-  const ros::Duration timeout(s.trajectory.duration() + 10.0);
-  const actionlib::SimpleClientGoalState done = trajectory_client_.sendGoalAndWait(goal, timeout);
+  const double bound_s = s.trajectory.duration() + 10.0;
+  trajectory_client_.sendGoal(goal);
+  // ROS time bounds the motion (the simulator may run slower or faster than the wall clock); a
+  // ROS clock that stands still for bound_s of wall time (the simulator stopped) ends it too.
+  const ros::Time ros_deadline = ros::Time::now() + ros::Duration(bound_s);
+  ros::Time last_tick = ros::Time::now();
+  ros::WallTime still_since = ros::WallTime::now();
+  while (!trajectory_client_.getState().isDone()) {
+    if (!ros::ok()) return "shutting down";
+    const ros::Time now = ros::Time::now();
+    if (now != last_tick) last_tick = now, still_since = ros::WallTime::now();
+    const bool clock_stopped = (ros::WallTime::now() - still_since).toSec() > bound_s;
+    if (now > ros_deadline || clock_stopped) {
+      trajectory_client_.cancelGoal();
+      std::ostringstream why;
+      why << "the trajectory was not executed: no result within " << bound_s << " s "
+          << (clock_stopped ? "of wall time, the ROS clock standing still (the simulator stopped?)"
+                            : "(its duration + 10 s)");
+      return why.str();
+    }
+    ros::WallDuration(0.005).sleep();
+  }
+  const actionlib::SimpleClientGoalState done = trajectory_client_.getState();
   if (done != actionlib::SimpleClientGoalState::SUCCEEDED) {
     const auto result = trajectory_client_.getResult();
     std::string why = result && !result->message.empty() ? result->message : done.toString();
@@ -85,16 +110,18 @@ std::string ArmClient::grasp() {
   rope_msgs::Grasp srv;
   srv.request.width_m = 0.0;
   srv.request.force_n = 20.0;
-  if (!ros::service::call("panda/gripper/grasp", srv)) return "the grasp service did not answer";
+  const std::string problem =
+      rope_common::callService(nh_, "panda/gripper/grasp", srv, service_timeout_s_);
+  if (!problem.empty()) return problem;
   return srv.response.success ? "" : srv.response.message;
 }
 
 std::string ArmClient::release() {
   rope_msgs::Release srv;
   srv.request.width_m = 0.08;
-  if (!ros::service::call("panda/gripper/release", srv)) {
-    return "the release service did not answer";
-  }
+  const std::string problem =
+      rope_common::callService(nh_, "panda/gripper/release", srv, service_timeout_s_);
+  if (!problem.empty()) return problem;
   return srv.response.success ? "" : srv.response.message;
 }
 
@@ -104,8 +131,9 @@ std::string ArmClient::run(const ExecutionStep& step) {
   return release();
 }
 
-SimPause::SimPause(ros::ServiceClient& client) : client_(client) {
-  if (client_) paused_ = call(true);
+SimPause::SimPause(ros::NodeHandle& nh, const std::string& service, double timeout_s)
+    : nh_(nh), service_(service), timeout_s_(timeout_s) {
+  if (!service_.empty()) paused_ = call(true);
 }
 
 void SimPause::lift() const {
@@ -113,11 +141,17 @@ void SimPause::lift() const {
 }
 
 bool SimPause::call(bool pause) const {
+  // A robot without the service: at once, not after a wait on every plan.
+  if (!ros::service::exists(nh_.resolveName(service_), false)) {
+    ROS_WARN_THROTTLE(60.0, "~pause_sim_while_planning: %s is not there; planning unpaused",
+                      nh_.resolveName(service_).c_str());
+    return false;
+  }
   std_srvs::SetBool srv;
   srv.request.data = pause;
-  if (!client_.call(srv)) {
-    ROS_WARN_THROTTLE(60.0, "~pause_sim_while_planning: %s is not there; planning unpaused",
-                      client_.getService().c_str());
+  const std::string problem = rope_common::callService(nh_, service_, srv, timeout_s_);
+  if (!problem.empty()) {
+    ROS_WARN_THROTTLE(60.0, "~pause_sim_while_planning: %s; planning unpaused", problem.c_str());
     return false;
   }
   if (!srv.response.success) ROS_WARN_STREAM("sim/pause: " << srv.response.message);

@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "rope_common/rope_msgs_conversions.h"
+#include "rope_common/service_call.h"
 #include "rope_msgs/Rollout.h"
 
 namespace rope_mpc {
@@ -14,7 +15,7 @@ rope_common::RolloutResult call(ros::NodeHandle& nh, const std::string& service,
                                 const std::vector<int>& grasp_nodes,
                                 const std::vector<Displacements>& sequences,
                                 const std::optional<rope_common::RopePoints>& goal,
-                                bool with_states) {
+                                bool with_states, double timeout_s) {
   const int k = static_cast<int>(sequences.size());
   const int t = k > 0 ? static_cast<int>(sequences.front().rows()) : 0;
   rope_common::RolloutBatch batch;
@@ -29,31 +30,29 @@ rope_common::RolloutResult call(ros::NodeHandle& nh, const std::string& service,
   batch.return_states = with_states;
   rope_msgs::Rollout srv;
   srv.request = rope_common::rolloutRequestToMsg(batch);
-  ros::ServiceClient client = nh.serviceClient<rope_msgs::Rollout>(service);
-  if (!client.call(srv)) {
-    throw std::runtime_error("the service " + client.getService() + " did not answer");
-  }
+  const std::string problem = rope_common::callService(nh, service, srv, timeout_s);
+  if (!problem.empty()) throw std::runtime_error(problem);
   return rope_common::rolloutResponseFromMsg(srv.response, k, t, goal.has_value(), with_states);
 }
 
 }  // namespace
 
-ServiceRolloutModel::ServiceRolloutModel(ros::NodeHandle& nh, std::string service)
-    : nh_(nh), service_(std::move(service)) {}
+ServiceRolloutModel::ServiceRolloutModel(ros::NodeHandle& nh, std::string service, double timeout_s)
+    : nh_(nh), service_(std::move(service)), timeout_s_(timeout_s) {}
 
 std::vector<double> ServiceRolloutModel::costs(const rope_common::RopePoints& start,
                                                const std::vector<int>& grasp_nodes,
                                                const std::vector<Displacements>& sequences,
                                                const rope_common::RopePoints& goal) {
   const rope_common::RolloutResult result =
-      call(nh_, service_, start, grasp_nodes, sequences, goal, false);
+      call(nh_, service_, start, grasp_nodes, sequences, goal, false, timeout_s_);
   return {result.costs.data(), result.costs.data() + result.costs.size()};
 }
 
 ServiceRolloutModel::States ServiceRolloutModel::states(const rope_common::RopePoints& start,
                                                         int grasp_node,
                                                         const Displacements& actions) {
-  return call(nh_, service_, start, {grasp_node}, {actions}, std::nullopt, true).states;
+  return call(nh_, service_, start, {grasp_node}, {actions}, std::nullopt, true, timeout_s_).states;
 }
 
 rope_msgs::ActionPlan toActionPlan(const Plan& plan, const ServiceRolloutModel::States& predicted,

@@ -1,6 +1,7 @@
 #include "rope_mpc/trial_controller.h"
 
 #include <algorithm>
+#include <sstream>
 #include <stdexcept>
 
 #include "rope_common/rope_geometry.h"
@@ -24,6 +25,9 @@ void TrialParams::validate() const {
   if (max_failed_actions < 1)
     throw std::invalid_argument("~max_failed_actions is " + std::to_string(max_failed_actions) +
                                 ", expected >= 1");
+  if (!(max_planning_outage_s >= 0.0))
+    throw std::invalid_argument("~max_planning_outage_s is " +
+                                std::to_string(max_planning_outage_s) + ", expected >= 0");
   if (!(failed_grasp_radius_m >= 0.0))
     throw std::invalid_argument("~failed_grasp_radius_m is " +
                                 std::to_string(failed_grasp_radius_m) + ", expected >= 0");
@@ -47,7 +51,9 @@ void TrialController::startTrial(int max_steps, double goal_tolerance_m,
   params_ = next;
   steps_ = 0;
   failed_actions_ = 0;
+  planning_failed_since_s_ = -1.0;
   done_ = false;
+  stop_message_.clear();
 }
 
 TrialController::Assessment TrialController::assess(const rope_common::RopePoints& state,
@@ -80,12 +86,26 @@ void TrialController::actionExecuted() {
 }
 
 bool TrialController::actionFailed() {
-  if (++failed_actions_ >= params_.max_failed_actions) done_ = true;
+  if (++failed_actions_ >= params_.max_failed_actions) {
+    done_ = true;
+    stop_message_ =
+        std::to_string(failed_actions_) + " actions in a row failed (~max_failed_actions)";
+  }
   return done_;
 }
 
-std::string TrialController::stopMessage() const {
-  return std::to_string(failed_actions_) + " actions in a row failed (~max_failed_actions)";
+bool TrialController::planFailed(double now_s, const std::string& why) {
+  if (planning_failed_since_s_ < 0.0) planning_failed_since_s_ = now_s;
+  const double outage_s = now_s - planning_failed_since_s_;
+  if (outage_s > params_.max_planning_outage_s) {
+    done_ = true;
+    std::ostringstream message;
+    message.precision(3);
+    message << "planning failed for " << outage_s
+            << " s in a row (~max_planning_outage_s); the last time: " << why;
+    stop_message_ = message.str();
+  }
+  return done_;
 }
 
 void TrialController::rememberFailedGrasp(const Eigen::Vector2d& point_m) {

@@ -76,6 +76,26 @@ TEST(TrialController, StopsAfterMaxFailedActionsInARow) {
   EXPECT_EQ(trial.steps(), 1);
 }
 
+TEST(TrialController, StopsWhenPlanningFailsForLongerThanTheOutageBound) {
+  TrialParams p = params(10, 3);
+  p.max_planning_outage_s = 5.0;
+  TrialController trial(p);
+  EXPECT_FALSE(trial.planFailed(100.0, "not there"));
+  EXPECT_FALSE(trial.planFailed(104.0, "not there"));
+  trial.planMade();  // a plan in between: the outage starts again
+  EXPECT_FALSE(trial.planFailed(106.0, "not there"));
+  EXPECT_FALSE(trial.planFailed(111.0, "not there"));  // 5 s: not more than the bound
+  EXPECT_FALSE(trial.done());
+  EXPECT_TRUE(trial.planFailed(111.5, "the service /dynamics/rollout is not there"));
+  EXPECT_TRUE(trial.done());
+  EXPECT_EQ(trial.stopMessage(),
+            "planning failed for 5.5 s in a row (~max_planning_outage_s); the last time: the "
+            "service /dynamics/rollout is not there");
+  trial.startTrial(5, 0.01);  // a new goal: a new outage count
+  EXPECT_FALSE(trial.done());
+  EXPECT_FALSE(trial.planFailed(200.0, "not there"));
+}
+
 TEST(TrialController, ANewTrialStartsAgainWithItsOwnBudgetAndPolicy) {
   TrialController trial(params(1, 1));
   trial.actionExecuted();

@@ -20,10 +20,13 @@
 namespace rope_mpc {
 
 /// Each command returns "" when it was carried out, else what went wrong (for /mppi/status).
+/// Every wait is bounded in wall time (a stopped simulator stops the ROS clock with it).
 /// Thread-safe: joint_states arrive on a spinner thread.
 class ArmClient {
  public:
-  explicit ArmClient(ros::NodeHandle& nh);
+  /// @param service_timeout_s the bound on each gripper service call (wall seconds)
+  explicit ArmClient(ros::NodeHandle& nh, double service_timeout_s = 10.0);
+  void setServiceTimeout(double seconds) { service_timeout_s_ = seconds; }
 
   /// panda_link0 in `table` from tf (the simulator publishes it; a calibration on the robot),
   /// waiting up to 30 s for it. Throws tf2::TransformException when it does not come.
@@ -32,8 +35,10 @@ class ArmClient {
   /// The last valid joint_states (radians), none before the first.
   std::optional<panda_model::JointVector> joints() const;
 
-  /// Sends a move step to panda/follow_trajectory and waits for it (the server within 10 s of
-  /// wall time, the motion within its duration + 10 s); on success the joints are its end.
+  /// Sends a move step to panda/follow_trajectory and waits for it: the server within 10 s of
+  /// wall time, the result within the motion's duration + 10 s of ROS time, and, while the ROS
+  /// clock stands still (a stopped simulator), within that bound in wall time; a goal that runs
+  /// out is cancelled. On success the joints are its end.
   std::string runTrajectory(const ExecutionStep& step);
   std::string grasp();
   std::string release();
@@ -43,6 +48,8 @@ class ArmClient {
  private:
   void onJoints(const sensor_msgs::JointState& msg);
 
+  ros::NodeHandle nh_;
+  double service_timeout_s_;
   tf2_ros::Buffer tf_buffer_;
   tf2_ros::TransformListener tf_listener_;
   actionlib::SimpleActionClient<rope_msgs::FollowTrajectoryAction> trajectory_client_;
@@ -52,11 +59,12 @@ class ArmClient {
 };
 
 /// ~pause_sim_while_planning: pauses the simulator (sim/pause) for its lifetime or until lift().
-/// A simulator without the service, or one that refuses, is logged and the planner goes on.
+/// A simulator without the service, one that does not answer within `timeout_s` of wall time, or
+/// one that refuses, is logged and the planner goes on.
 class SimPause {
  public:
-  /// @param client sim/pause, or an empty client when pausing is off
-  explicit SimPause(ros::ServiceClient& client);
+  /// @param service sim/pause, or "" when pausing is off
+  SimPause(ros::NodeHandle& nh, const std::string& service, double timeout_s);
   ~SimPause() { lift(); }
   SimPause(const SimPause&) = delete;
   SimPause& operator=(const SimPause&) = delete;
@@ -64,7 +72,9 @@ class SimPause {
 
  private:
   bool call(bool pause) const;
-  ros::ServiceClient& client_;
+  ros::NodeHandle& nh_;
+  std::string service_;
+  double timeout_s_;
   mutable bool paused_ = false;
 };
 

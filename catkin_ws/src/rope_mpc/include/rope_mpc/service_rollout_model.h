@@ -13,15 +13,18 @@
 
 namespace rope_mpc {
 
-/// One request per call and no persistent connection, so that a restarted server is found again
-/// on the next call. Throws std::runtime_error (the service did not answer) or
+/// One request per call and a new connection each, so that a restarted server is found again
+/// on the next call; a call waits at most `timeout_s` of wall time for the server (a hung one
+/// would otherwise hold the planner for ever). Throws std::runtime_error (the service is not
+/// there or did not answer in time) or
 /// rope_common::MessageError (it refused, with its message, or answered the wrong lengths).
 class ServiceRolloutModel : public RolloutModel {
  public:
   using States =
       std::vector<rope_common::RopePoints, Eigen::aligned_allocator<rope_common::RopePoints>>;
 
-  ServiceRolloutModel(ros::NodeHandle& nh, std::string service);
+  ServiceRolloutModel(ros::NodeHandle& nh, std::string service, double timeout_s = 30.0);
+  void setTimeout(double seconds) { timeout_s_ = seconds; }
 
   std::vector<double> costs(const rope_common::RopePoints& start,
                             const std::vector<int>& grasp_nodes,
@@ -34,6 +37,7 @@ class ServiceRolloutModel : public RolloutModel {
  private:
   ros::NodeHandle nh_;
   std::string service_;
+  double timeout_s_;
 };
 
 /// The plan as mppi/plan publishes it: its actions and the states predicted after each, stamped

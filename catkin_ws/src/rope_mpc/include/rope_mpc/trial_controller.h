@@ -1,5 +1,6 @@
 // The trial logic of mppi_node, ROS-free: when a trial is done (the goal within tolerance, the
-// step budget spent, too many failed actions in a row), which policy plans, and the memory of
+// step budget spent, too many failed actions in a row, planning failing for too long), which
+// policy plans, and the memory of
 // grasps that failed, which the planners avoid for a few plans.
 #pragma once
 
@@ -18,9 +19,12 @@ namespace rope_mpc {
 std::string checkedPolicy(const std::string& policy);
 
 struct TrialParams {
-  double goal_tolerance_m = 0.02;       ///< done when the average deviation is below this (m)
-  int max_steps = 100;                  ///< actions a trial may execute
-  int max_failed_actions = 20;          ///< failed actions in a row that end a trial
+  double goal_tolerance_m = 0.02;  ///< done when the average deviation is below this (m)
+  int max_steps = 100;             ///< actions a trial may execute
+  int max_failed_actions = 20;     ///< failed actions in a row that end a trial
+  /// Seconds (wall) of planning failures without a plan in between that end a trial: the
+  /// dynamics server dead or hung for that long (a restart takes some seconds).
+  double max_planning_outage_s = 60.0;
   double failed_grasp_radius_m = 0.03;  ///< grasps this close to a failed one are avoided (m)
   int failed_grasp_memory = 3;          ///< for this many plans after the failure
   std::string policy = "mppi";          ///< mppi, random_shooting or greedy
@@ -58,7 +62,14 @@ class TrialController {
   /// An action failed; returns true (and ends the trial) when this makes ~max_failed_actions in
   /// a row, with stopMessage() saying so.
   bool actionFailed();
-  std::string stopMessage() const;
+  /// Planning failed (`why`) at `now_s` (wall seconds, any origin); returns true (and ends the
+  /// trial) when planning has failed since more than ~max_planning_outage_s before, without a
+  /// plan in between, with stopMessage() saying so.
+  bool planFailed(double now_s, const std::string& why);
+  /// A plan was made: the planning outage, if any, is over.
+  void planMade() { planning_failed_since_s_ = -1.0; }
+  /// Why the trial ended through actionFailed or planFailed.
+  const std::string& stopMessage() const { return stop_message_; }
 
   /// A grasp at `point_m` (table frame) found no rope or could not be planned.
   void rememberFailedGrasp(const Eigen::Vector2d& point_m);
@@ -76,7 +87,9 @@ class TrialController {
   TrialParams params_;
   int steps_ = 0;
   int failed_actions_ = 0;
+  double planning_failed_since_s_ = -1.0;  ///< wall time of the first failure in a row, or -1
   bool done_ = false;
+  std::string stop_message_;
   std::vector<std::pair<Eigen::Vector2d, int>> failed_grasps_;  ///< (table point, plans left)
 };
 

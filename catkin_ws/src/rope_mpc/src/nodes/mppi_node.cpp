@@ -66,11 +66,17 @@ class MppiNode {
     // A policy that keeps choosing actions the arm cannot do (greedy on the same unreachable
     // node, say) would otherwise never end its trial: failures are not steps.
     trial.max_failed_actions = param(pnh, "max_failed_actions", trial.max_failed_actions);
+    // Planning failures (the dynamics server dead or hung) end a trial after this long in a row.
+    trial.max_planning_outage_s =
+        param(pnh, "max_planning_outage_s", trial.max_planning_outage_s, atLeast(0.0));
+    // Wall-time bounds on the calls to the other nodes (a hung server would hold the loop).
+    model_.setTimeout(param(pnh, "rollout_timeout_s", 30.0, above(0.0)));
+    service_timeout_s_ = param(pnh, "service_timeout_s", 10.0, above(0.0));
+    arm_.setServiceTimeout(service_timeout_s_);
     execute_ = param(pnh, "execute", true);
     // In the simulator only: the world waits while the planner thinks (the rope lies still then
     // anyway), so the simulator and the estimators leave the CPU to the rollouts.
-    if (param(pnh, "pause_sim_while_planning", false))
-      pause_client_ = nh.serviceClient<std_srvs::SetBool>("sim/pause");
+    if (param(pnh, "pause_sim_while_planning", false)) pause_service_ = "sim/pause";
     ExecutorParams exec;
     exec.approach_height_m = param(pnh, "approach_height_m", exec.approach_height_m);
     exec.grasp_height_m = param(pnh, "grasp_height_m", exec.grasp_height_m);
@@ -232,7 +238,7 @@ class MppiNode {
     const ros::WallTime started = ros::WallTime::now();
     Plan plan;
     ServiceRolloutModel::States predicted;
-    const SimPause pause(pause_client_);
+    const SimPause pause(nh_, pause_service_, service_timeout_s_);
     try {
       if (policy == "mppi")
         plan = planner_->plan(state, goal, model_);
@@ -243,8 +249,25 @@ class MppiNode {
       predicted = model_.states(state, plan.grasp_node, plan.actions);
     } catch (const std::exception& error) {
       planning_time_s_ = (ros::WallTime::now() - started).toSec();
-      fail(std::string("planning failed: ") + error.what());
+      const std::string message = std::string("planning failed: ") + error.what();
+      report(message);
+      std::string stopped;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (trial_->planFailed(ros::WallTime::now().toSec(), message))
+          stopped = trial_->stopMessage();
+      }
+      if (!stopped.empty()) {
+        ROS_ERROR("trial ended: %s", stopped.c_str());
+        publishStatus(Status::STOPPED, stopped);
+        return;
+      }
+      ros::WallDuration(retry_wait_s_).sleep();
       return;
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      trial_->planMade();
     }
     planning_time_s_ = (ros::WallTime::now() - started).toSec();
     pause.lift();
@@ -297,11 +320,16 @@ class MppiNode {
     for (const ExecutionStep& s : motion.steps) {
       const std::string problem = arm_.run(s);
       if (!problem.empty()) {
+        // Reported at once: the clean-up below may wait on a simulator or arm that has stopped.
+        report(s.name + ": " + problem);
         if (s.kind == ExecutionStep::Kind::kGrasp) rememberFailedGrasp(state.row(node).transpose());
-        if (s.kind == ExecutionStep::Kind::kGrasp || s.name == "carry")
-          arm_.release();  // let go of what is held
+        if (s.kind == ExecutionStep::Kind::kGrasp || s.name == "carry") {
+          const std::string released = arm_.release();  // let go of what is held
+          if (!released.empty()) ROS_ERROR("releasing after a failed action: %s", released.c_str());
+        }
         clearArm();
-        return fail(s.name + ": " + problem), false;
+        ros::WallDuration(retry_wait_s_).sleep();
+        return false;
       }
     }
     return true;
@@ -316,7 +344,7 @@ class MppiNode {
   /// plan from an image taken once the rope has settled (an image with the arm down over the
   /// rope misleads the estimate, and through tracking every estimate after it).
   void clearArm() {
-    ros::Duration(0.6).sleep();  // (ROS time) a joint state from after the stop (2 Hz in the stack)
+    waitRosTime(0.6);  // a joint state from after the stop (2 Hz in the stack)
     const std::optional<panda_model::JointVector> q = arm_.joints();
     if (q) {
       try {
@@ -338,9 +366,23 @@ class MppiNode {
 
   /// Reports a failed step and waits ~retry_wait_s (wall) before the loop plans again.
   void fail(const std::string& message) {
+    report(message);
+    ros::WallDuration(retry_wait_s_).sleep();
+  }
+
+  /// A failed step, logged and in /mppi/status (FAILED).
+  void report(const std::string& message) {
     ROS_ERROR("%s", message.c_str());
     publishStatus(Status::FAILED, message);
-    ros::WallDuration(retry_wait_s_).sleep();
+  }
+
+  /// Until `seconds` of ROS time have passed, or 10 times that of wall time while the ROS clock
+  /// stands still (a stopped simulator).
+  static void waitRosTime(double seconds) {
+    const ros::Time until = ros::Time::now() + ros::Duration(seconds);
+    const ros::WallTime wall_until = ros::WallTime::now() + ros::WallDuration(10.0 * seconds);
+    while (ros::ok() && ros::Time::now() < until && ros::WallTime::now() < wall_until)
+      ros::WallDuration(0.01).sleep();
   }
 
   void publishStatus(std::uint8_t state, const std::string& message) {
@@ -368,13 +410,14 @@ class MppiNode {
   double max_action_m_ = 0.03;
   int actions_per_plan_ = 1;
   double settle_time_s_ = 1.0, retry_wait_s_ = 1.0, half_workspace_m_ = 0.5;
+  double service_timeout_s_ = 10.0;  ///< gripper and sim/pause calls (wall seconds)
   bool execute_ = true;
 
   std::mutex mutex_;  // guards what the callbacks write: state_, goal_, observe_after_, trial_
   std::unique_ptr<TrialController> trial_;
   std::optional<RopePoints> state_, goal_;
   ros::Time state_stamp_, observe_after_;
-  ros::ServiceClient pause_client_;  ///< sim/pause, with ~pause_sim_while_planning only
+  std::string pause_service_;  ///< sim/pause with ~pause_sim_while_planning, else ""
   double average_m_ = NAN, maximum_m_ = NAN, planning_time_s_ = 0.0;
 
   ros::Publisher plan_pub_, status_pub_, predicted_pub_;

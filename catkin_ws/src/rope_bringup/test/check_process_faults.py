@@ -1,0 +1,147 @@
+#!/usr/bin/env python3
+"""rostest node for process_faults.test: sim_node stopped while mppi_node executes, and
+dynamics_server hung while it plans; each ends in a clear /mppi/status within a bound of wall time
+and the loop goes on after SIGCONT."""
+
+import os
+import signal
+import threading
+import time
+import unittest
+import xmlrpc.client
+
+import numpy as np
+import rosgraph
+import rosnode
+import rospy
+import rostest
+
+from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
+from rope_common.testing import wait_for
+from rope_msgs.msg import PlannerStatus, RopeState
+from rope_msgs.srv import ResetRope
+
+ANGLE = np.radians(70.0)
+DIRECTION = np.array([np.cos(ANGLE), np.sin(ANGLE)])
+NORMAL = np.array([-DIRECTION[1], DIRECTION[0]])
+ROPE = np.array([-0.1, 0.0]) + np.linspace(-0.5, 0.5, 65)[:, None] * DIRECTION
+GOAL = ROPE - 0.05 * NORMAL
+
+
+def pid_of(node: str) -> int:
+    uri = rosgraph.Master("/check_process_faults").lookupNode(node)
+    code, _, pid = xmlrpc.client.ServerProxy(uri).getPid("/check_process_faults")
+    assert code == 1, f"{node} did not give its pid"
+    return int(pid)
+
+
+class ProcessFaultsTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls) -> None:
+        cls.lock = threading.Lock()
+        cls.statuses: list[tuple[float, PlannerStatus]] = []  # (wall time seen, status)
+        cls.estimate_pub = rospy.Publisher("/test/rope_state", RopeState, queue_size=1)
+        cls.goal_pub = rospy.Publisher("/rope/goal", RopeState, queue_size=1, latch=True)
+        rospy.Subscriber("/mppi/status", PlannerStatus, cls.on_status, queue_size=100)
+        rospy.Subscriber("/rope/state_true", RopeState, cls.on_true, queue_size=1)
+        wait_for(lambda: cls.goal_pub.get_num_connections() > 0, "mppi_node", 120)
+        rospy.wait_for_service("/dynamics/rollout", timeout=120)
+        rospy.wait_for_service("/sim/reset", timeout=60)
+
+    @classmethod
+    def on_status(cls, msg: PlannerStatus) -> None:
+        with cls.lock:
+            cls.statuses.append((time.monotonic(), msg))
+
+    @classmethod
+    def on_true(cls, msg: RopeState) -> None:
+        cls.estimate_pub.publish(numpy_to_rope_state(rope_state_to_numpy(msg), msg.header.stamp))
+
+    def since(self, wall: float) -> list[tuple[float, PlannerStatus]]:
+        with self.lock:
+            return [(t, s) for t, s in self.statuses if t >= wall]
+
+    def first(self, wall: float, predicate) -> tuple[float, PlannerStatus] | None:
+        return next(((t, s) for t, s in self.since(wall) if predicate(s)), None)
+
+    def start_trial(self) -> float:
+        reset = rospy.ServiceProxy("/sim/reset", ResetRope)(state=numpy_to_rope_state(ROPE))
+        self.assertTrue(reset.success, reset.message)
+        began = time.monotonic()
+        self.goal_pub.publish(numpy_to_rope_state(GOAL, rospy.Time.now()))
+        return began
+
+    def end_trial(self) -> None:
+        self.goal_pub.publish(RopeState())  # no points: the goal is cleared
+        wait_for(
+            lambda: self.first(time.monotonic() - 1.0, lambda s: s.message == "goal cleared"),
+            "the goal cleared",
+            30,
+        )
+
+    def test_1_simulator_stopped_while_executing_fails_within_the_bound(self) -> None:
+        began = self.start_trial()
+        wait_for(
+            lambda: self.first(began, lambda s: s.state == PlannerStatus.EXECUTING),
+            "an action being executed",
+            90,
+        )
+        time.sleep(0.3)  # inside the first trajectory
+        sim = pid_of("/sim_node")
+        os.kill(sim, signal.SIGSTOP)
+        stopped_at = time.monotonic()
+        try:
+            # Every trajectory of an action is a few seconds long: its duration + 10 s of wall
+            # time bounds the wait, with 5 s for the report to come.
+            wait_for(
+                lambda: self.first(stopped_at, lambda s: s.state == PlannerStatus.FAILED),
+                "FAILED with the simulator stopped",
+                30,
+            )
+            seen, failed = self.first(stopped_at, lambda s: s.state == PlannerStatus.FAILED)
+            # a trajectory that did not finish, or a gripper call that was not answered
+            self.assertRegex(failed.message, "not executed|did not answer", failed.message)
+            self.assertLess(seen - stopped_at, 25.0, failed.message)
+        finally:
+            os.kill(sim, signal.SIGCONT)
+        continued_at = time.monotonic()
+        # The loop goes on once the simulator runs again: another action is executed.
+        wait_for(
+            lambda: self.first(continued_at, lambda s: s.state == PlannerStatus.EXECUTING),
+            "an action executed after SIGCONT",
+            90,
+        )
+        self.end_trial()
+
+    def test_2_dynamics_server_hung_ends_the_trial_after_the_outage_bound(self) -> None:
+        dynamics = pid_of("/dynamics_server")
+        os.kill(dynamics, signal.SIGSTOP)
+        try:
+            began = self.start_trial()
+            # ~rollout_timeout_s 3 s per call, ~max_planning_outage_s 6 s: STOPPED in about 10 s.
+            wait_for(
+                lambda: self.first(began, lambda s: s.state == PlannerStatus.STOPPED),
+                "STOPPED with the dynamics server hung",
+                40,
+            )
+            _, stopped = self.first(began, lambda s: s.state == PlannerStatus.STOPPED)
+            self.assertIn("~max_planning_outage_s", stopped.message)
+            self.assertIn("did not answer within 3 s of wall time", stopped.message)
+            failures = [s for _, s in self.since(began) if s.state == PlannerStatus.FAILED]
+            self.assertGreaterEqual(len(failures), 2, [s.message for s in failures])
+        finally:
+            os.kill(dynamics, signal.SIGCONT)
+        # Continued, the server answers again and a new goal is planned and executed.
+        began = self.start_trial()
+        wait_for(
+            lambda: self.first(began, lambda s: s.state == PlannerStatus.EXECUTING),
+            "an action executed after the dynamics server was continued",
+            90,
+        )
+        self.assertIn("/mppi_node", rosnode.get_node_names())
+        self.end_trial()
+
+
+if __name__ == "__main__":
+    rospy.init_node("check_process_faults")
+    rostest.rosrun("rope_bringup", "process_faults", ProcessFaultsTest)
