@@ -39,6 +39,7 @@ class ProcessFaultsTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls) -> None:
         cls.lock = threading.Lock()
+        cls.silent = False
         cls.statuses: list[tuple[float, PlannerStatus]] = []  # (wall time seen, status)
         cls.estimate_pub = rospy.Publisher("/test/rope_state", RopeState, queue_size=1)
         cls.goal_pub = rospy.Publisher("/rope/goal", RopeState, queue_size=1, latch=True)
@@ -55,7 +56,9 @@ class ProcessFaultsTest(unittest.TestCase):
 
     @classmethod
     def on_true(cls, msg: RopeState) -> None:
-        cls.estimate_pub.publish(numpy_to_rope_state(rope_state_to_numpy(msg), msg.header.stamp))
+        if not cls.silent:  # the camera and the estimators, as the planner sees them
+            estimate = numpy_to_rope_state(rope_state_to_numpy(msg), msg.header.stamp)
+            cls.estimate_pub.publish(estimate)
 
     def since(self, wall: float) -> list[tuple[float, PlannerStatus]]:
         with self.lock:
@@ -139,6 +142,42 @@ class ProcessFaultsTest(unittest.TestCase):
             90,
         )
         self.assertIn("/mppi_node", rosnode.get_node_names())
+        self.end_trial()
+
+    def test_3_silent_camera_is_reported_stale_and_planning_resumes(self) -> None:
+        began = self.start_trial()
+        wait_for(
+            lambda: self.first(began, lambda s: s.state == PlannerStatus.EXECUTING),
+            "an action being executed",
+            90,
+        )
+        type(self).silent = True  # no state for 5 s, from during an action
+        silent_at = time.monotonic()
+        try:
+            try:
+                wait_for(
+                    lambda: self.first(silent_at, lambda s: s.state == PlannerStatus.STALE),
+                    "STALE with no states",
+                    30,
+                )
+            except AssertionError as error:
+                seen = [(round(t - silent_at, 2), s.state, s.message) for t, s in self.since(began)]
+                raise AssertionError(f"{error}; statuses since the goal: {seen}") from None
+            _, stale = self.first(silent_at, lambda s: s.state == PlannerStatus.STALE)
+            self.assertIn("~stale_after_s", stale.message)
+            time.sleep(max(0.0, 5.0 - (time.monotonic() - silent_at)))
+            # Nothing was planned on the last state while it was silent.
+            seen, _ = self.first(silent_at, lambda s: s.state == PlannerStatus.STALE)
+            planned = [s for t, s in self.since(seen) if s.state == PlannerStatus.PLANNING]
+            self.assertEqual(planned, [], "planned on a stale state")
+        finally:
+            type(self).silent = False
+        back_at = time.monotonic()
+        wait_for(
+            lambda: self.first(back_at, lambda s: s.state == PlannerStatus.PLANNING),
+            "planning once states come again",
+            30,
+        )
         self.end_trial()
 
 

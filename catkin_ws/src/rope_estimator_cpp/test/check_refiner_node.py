@@ -59,6 +59,23 @@ class RefinerNodeTest(unittest.TestCase):
         self.errors.wait_for(
             "rope/state_coarse.points[10].y is nan", lambda: self.coarse.publish(bad)
         )
+        self.coarse.publish(msg)  # a valid one again: the node goes on refining
+        self.topics.fresh("refined")
+
+    def test_stale_without_coarse_states_and_back_when_they_return(self):
+        truth = rope_state_to_numpy(self.topics.fresh("truth"))
+        image = self.topics.fresh("image")
+        self.coarse.publish(numpy_to_rope_state(truth, image.header.stamp))
+        self.topics.fresh("refined")
+        # No coarse state for longer than ~stale_after_s (1 s of wall time): after that second,
+        # frames keep coming but no refined state is published from the refined state alone.
+        time.sleep(1.5)
+        self.topics.fresh("image")
+        with self.assertRaises(AssertionError):
+            self.topics.fresh("refined", timeout_s=1.5)
+        # A coarse state again: refined states again.
+        image = self.topics.fresh("image")
+        self.coarse.publish(numpy_to_rope_state(truth, image.header.stamp))
         self.topics.fresh("refined")
 
 

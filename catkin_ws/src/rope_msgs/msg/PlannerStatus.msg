@@ -5,7 +5,9 @@ uint8 PLANNING=1    # rolling out sequences
 uint8 EXECUTING=2   # the executor is running an action on the arm
 uint8 REACHED=3     # the goal tolerance was met
 uint8 FAILED=4      # the last step failed; `message` says why, the loop carries on when it can
-uint8 STOPPED=5     # the step budget is spent
+uint8 STOPPED=5     # the trial ended without reaching the goal; `message` says why
+uint8 STALE=6       # no fresh rope/state for ~stale_after_s of wall time: not planning until
+                    # states come again
 
 std_msgs/Header header
 uint8 state

@@ -32,7 +32,15 @@ TOPICS = {
     "/joint_states": ("sensor_msgs.msg", "JointState"),
 }
 REACHED, STOPPED = 3, 5
-STATE_NAMES = {0: "IDLE", 1: "PLANNING", 2: "EXECUTING", 3: "REACHED", 4: "FAILED", 5: "STOPPED"}
+STATE_NAMES = {
+    0: "IDLE",
+    1: "PLANNING",
+    2: "EXECUTING",
+    3: "REACHED",
+    4: "FAILED",
+    5: "STOPPED",
+    6: "STALE",
+}
 
 
 class TrialError(RuntimeError):

@@ -189,9 +189,11 @@ def run_main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
                 flush=True,
             )
-        elif msg.state == PlannerStatus.FAILED and not args.quiet:
+        elif msg.state in (PlannerStatus.FAILED, PlannerStatus.STALE) and not args.quiet:
             print(
-                f"run_trial: step {msg.step:3d}  FAILED: {msg.message}", file=sys.stderr, flush=True
+                f"run_trial: step {msg.step:3d}  {STATE_NAMES[msg.state]}: {msg.message}",
+                file=sys.stderr,
+                flush=True,
             )
         if msg.state in (PlannerStatus.REACHED, PlannerStatus.STOPPED):
             outcome["state"] = STATE_NAMES[msg.state]

@@ -56,6 +56,9 @@ class RefinerNode {
     keep_better_ = loggedParam(pnh, "keep_better", false);
     track_predicted_ = loggedParam(pnh, "track_predicted", false);
     predicted_hold_s_ = loggedParam(pnh, "predicted_hold_s", 3.0, rope_common::above(0.0));
+    // Frames coming for this long (wall) without a coarse state: the refined state alone is not
+    // published on (perception has stopped; the estimate would drift from the rope unseen).
+    stale_after_s_ = loggedParam(pnh, "stale_after_s", 1.0, rope_common::above(0.0));
     rope_common::rejectUnknownParams(pnh);
     refiner_ = std::make_unique<RopeRefiner>(options);
     state_pub_ = nh.advertise<rope_msgs::RopeState>("rope/state", 5);
@@ -74,6 +77,7 @@ class RefinerNode {
       std::lock_guard<std::mutex> lock(mutex_);
       coarse_ = points;
       coarse_stamp_ = msg.header.stamp;
+      first_frame_without_coarse_.reset();
     } catch (const rope_common::MessageError& error) {
       ROS_ERROR("dropped a coarse state: %s", error.what());
     }
@@ -117,6 +121,14 @@ class RefinerNode {
     std::optional<rope_common::RopePoints> start, warm;
     {
       std::lock_guard<std::mutex> lock(mutex_);
+      // A gap in the frames far longer than usual is the camera's silence (a paused simulator),
+      // not perception's: see the staleness below.
+      const ros::WallTime now = ros::WallTime::now();
+      const double gap_s = last_frame_wall_.isZero() ? 0.0 : (now - last_frame_wall_).toSec();
+      last_frame_wall_ = now;
+      const bool camera_was_silent = gap_s > stale_after_s_ && gap_s > 3.0 * typical_gap_s_;
+      if (!camera_was_silent && gap_s > 0.0)
+        typical_gap_s_ = typical_gap_s_ > 0.0 ? 0.9 * typical_gap_s_ + 0.1 * gap_s : gap_s;
       // Perception is slower than the camera: its estimate of frame k usually arrives after this
       // node has had frame k, so a fresh coarse state starts a later frame (the rope moves little
       // in that time, and the image loss corrects the rest) instead of waiting to be matched.
@@ -143,6 +155,18 @@ class RefinerNode {
         coarse_.reset();  // used once; later frames warm-start from the refined state
         if (keep_better_ && last_) warm = last_;  // refined too; the better of the two goes on
       } else if (last_) {
+        // Counted from the first frame after the last coarse state, and again after the camera
+        // was silent, so that time it sent nothing (a paused simulator) does not count against
+        // perception.
+        if (!first_frame_without_coarse_ || camera_was_silent) first_frame_without_coarse_ = now;
+        const double silent_s = (ros::WallTime::now() - *first_frame_without_coarse_).toSec();
+        if (silent_s > stale_after_s_) {
+          ROS_WARN_THROTTLE(5.0,
+                            "stale: frames for %.1f s of wall time without a rope/state_coarse "
+                            "(~stale_after_s %g): not publishing from the refined state alone",
+                            silent_s, stale_after_s_);
+          return;
+        }
         start = last_;
       } else if (coarse_) {
         start = coarse_;  // no refined state yet: take the coarse one whatever its stamp
@@ -196,6 +220,11 @@ class RefinerNode {
   bool keep_better_ = false;
   bool track_predicted_ = false;
   double predicted_hold_s_ = 3.0;
+  double stale_after_s_ = 1.0;
+  /// When the first frame came that found no coarse state since the last one (reset by each).
+  std::optional<ros::WallTime> first_frame_without_coarse_;
+  ros::WallTime last_frame_wall_;  ///< when the last frame came
+  double typical_gap_s_ = 0.0;     ///< the usual wall time between frames (a moving average)
   /// A frame stamped this long before the prediction still counts (the action's last sample).
   static constexpr double kPredictedLeadS = 0.05;
   int coarse_kept_ = 0, warm_kept_ = 0, tracked_frames_ = 0;

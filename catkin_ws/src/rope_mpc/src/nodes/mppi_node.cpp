@@ -8,6 +8,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <sstream>
 
 #include <ros/ros.h>
 #include <std_srvs/SetBool.h>
@@ -62,6 +63,9 @@ class MppiNode {
     trial.goal_tolerance_m = param(pnh, "goal_tolerance_m", trial.goal_tolerance_m);
     trial.max_steps = param(pnh, "max_steps", trial.max_steps);
     settle_time_s_ = param(pnh, "settle_time_s", 1.0, atLeast(0.0));
+    // A state that arrived longer ago than this (wall) is not planned on, and a wait for a fresh
+    // one longer than this is reported STALE.
+    stale_after_s_ = param(pnh, "stale_after_s", 1.0, above(0.0));
     retry_wait_s_ = param(pnh, "retry_wait_s", 1.0, above(0.0));
     // A policy that keeps choosing actions the arm cannot do (greedy on the same unreachable
     // node, say) would otherwise never end its trial: failures are not steps.
@@ -125,23 +129,47 @@ class MppiNode {
 
   void run() {
     ros::WallRate idle(20.0);
+    std::optional<ros::WallTime> waiting_since;  // for a fresh state, with a trial going
+    bool stale_reported = false;
     while (ros::ok()) {
       std::optional<RopePoints> state, goal;
-      ros::Time stamp;
-      {
-        std::lock_guard<std::mutex> lock(mutex_);
-        if (state_ && state_stamp_ >= observe_after_) state = state_, stamp = state_stamp_;
-        if (goal_) goal = goal_;
-      }
+      ros::Time stamp, observe_after;
       bool done = false;
+      double age_s = 0.0;
       {
         std::lock_guard<std::mutex> lock(mutex_);
+        age_s = (ros::WallTime::now() - state_wall_).toSec();
+        if (state_ && state_stamp_ >= observe_after_ && age_s <= stale_after_s_)
+          state = state_, stamp = state_stamp_;
+        if (goal_) goal = goal_;
         done = trial_->done();
+        observe_after = observe_after_;
       }
-      if (!state || !goal || done) {
+      if (!goal || done || ros::Time::now() < observe_after) {
+        waiting_since.reset();  // nothing to plan for, or the rope still settling
+        stale_reported = false;
         idle.sleep();
         continue;
       }
+      if (!state) {
+        if (!waiting_since) waiting_since = ros::WallTime::now();
+        const double waited_s = (ros::WallTime::now() - *waiting_since).toSec();
+        if (waited_s > stale_after_s_ && !stale_reported) {
+          std::ostringstream message;
+          message.precision(3);
+          message << "stale: no fresh rope/state for " << waited_s
+                  << " s of wall time (~stale_after_s " << stale_after_s_
+                  << "); not planning until states come again";
+          ROS_WARN("%s", message.str().c_str());
+          publishStatus(Status::STALE, message.str());
+          stale_reported = true;
+        }
+        idle.sleep();
+        continue;
+      }
+      if (stale_reported) ROS_INFO("fresh rope/state again: planning");
+      waiting_since.reset();
+      stale_reported = false;
       step(*state, stamp, *goal);
     }
   }
@@ -153,6 +181,7 @@ class MppiNode {
       std::lock_guard<std::mutex> lock(mutex_);
       state_ = points;
       state_stamp_ = msg.header.stamp;
+      state_wall_ = ros::WallTime::now();
     } catch (const rope_common::MessageError& error) {
       ROS_ERROR_THROTTLE(5.0, "dropped a state: %s", error.what());
     }
@@ -417,6 +446,8 @@ class MppiNode {
   std::unique_ptr<TrialController> trial_;
   std::optional<RopePoints> state_, goal_;
   ros::Time state_stamp_, observe_after_;
+  ros::WallTime state_wall_;  ///< when the last valid state arrived
+  double stale_after_s_ = 1.0;
   std::string pause_service_;  ///< sim/pause with ~pause_sim_while_planning, else ""
   double average_m_ = NAN, maximum_m_ = NAN, planning_time_s_ = 0.0;
 
