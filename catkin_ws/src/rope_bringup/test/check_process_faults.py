@@ -3,18 +3,25 @@
 dynamics_server hung while it plans; each ends in a clear /mppi/status within a bound of wall time
 and the loop goes on after SIGCONT."""
 
+import json
 import os
+import pathlib
 import signal
+import subprocess
+import sys
+import tempfile
 import threading
 import time
 import unittest
 import xmlrpc.client
 
 import numpy as np
+import rosbag
 import rosgraph
 import rosnode
 import rospy
 import rostest
+from sensor_msgs.msg import JointState
 
 from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
 from rope_common.testing import wait_for
@@ -179,6 +186,47 @@ class ProcessFaultsTest(unittest.TestCase):
             30,
         )
         self.end_trial()
+
+    def test_4_ctrl_c_of_run_trial_clears_the_goal_and_closes_the_bag(self) -> None:
+        joints = {}
+        rospy.Subscriber("/joint_states", JointState, lambda m: joints.update(last=m), queue_size=1)
+        with tempfile.TemporaryDirectory() as tmp:
+            start, goal, bag = (pathlib.Path(tmp) / n for n in ("start.json", "goal.json", "t.bag"))
+            start.write_text(json.dumps({"points_m": ROPE.tolist()}))
+            goal.write_text(json.dumps({"points_m": GOAL.tolist()}))
+            command = [sys.executable, "-m", "rope_bringup.trial_runner", "--start-state"]
+            command += [str(start), "--goal-state", str(goal), "--steps", "10", "--bag", str(bag)]
+            began = time.monotonic()
+            trial = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+            try:
+                wait_for(
+                    lambda: self.first(began, lambda s: s.state == PlannerStatus.EXECUTING),
+                    "run_trial's first action",
+                    90,
+                )
+                time.sleep(0.5)  # inside the action
+                trial.send_signal(signal.SIGINT)
+                interrupted_at = time.monotonic()
+                _, err = trial.communicate(timeout=30)
+            finally:
+                if trial.poll() is None:
+                    trial.kill()
+            self.assertEqual(trial.returncode, 130, err)
+            cleared = self.first(interrupted_at, lambda s: s.message == "goal cleared")
+            self.assertIsNotNone(cleared, err)
+            self.assertLess(cleared[0] - interrupted_at, 2.0, err)
+            # The arm stopped: no action after the goal was cleared, and the joints stand still.
+            time.sleep(3.0)
+            after = [s for t, s in self.since(cleared[0]) if s.state == PlannerStatus.EXECUTING]
+            self.assertEqual(after, [], "an action after the goal was cleared")
+            first = np.array(joints["last"].position)
+            time.sleep(1.0)
+            np.testing.assert_allclose(np.array(joints["last"].position), first, atol=1e-6)
+            # The bag is closed and readable, with the trial's statuses in it.
+            with rosbag.Bag(str(bag)) as recorded:
+                topics = recorded.get_type_and_topic_info().topics
+            self.assertIn("/mppi/status", topics)
+            self.assertIn("interrupted", err)
 
 
 if __name__ == "__main__":

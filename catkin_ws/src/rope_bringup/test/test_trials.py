@@ -3,6 +3,8 @@ written here with known deviations, the summary and plot, and the goal sources' 
 
 import json
 import math
+import multiprocessing
+import os
 import re
 
 import numpy as np
@@ -30,35 +32,39 @@ def status(state: int, step: int, planning_s: float, stamp: float) -> PlannerSta
 def write_trial(path: str, offsets_m: list[float], outcome: int = PlannerStatus.STOPPED) -> None:
     """A trial of len(offsets_m) - 1 actions: before action t the true rope is the goal moved by
     offsets_m[t] sideways (and reversed, which the deviation must not mind)."""
+    with rosbag.Bag(path, "w") as bag:
+        write_trial_messages(bag, offsets_m, outcome)
+
+
+def write_trial_messages(bag, offsets_m: list[float], outcome: int) -> None:
     goal = rope()
     t = lambda s: rospy.Time.from_sec(s)  # noqa: E731
-    with rosbag.Bag(path, "w") as bag:
-        bag.write("/rope/goal", numpy_to_rope_state(goal, t(0.5)), t(0.5))
-        for step, offset in enumerate(offsets_m):
-            base = 1.0 + step
-            true = (goal + np.array([0.0, offset]))[::-1]
-            bag.write("/rope/state_true", numpy_to_rope_state(true, t(base)), t(base))
-            estimate = goal + np.array([0.0, 2 * offset])
-            bag.write("/rope/state", numpy_to_rope_state(estimate, t(base)), t(base))
-            if step == len(offsets_m) - 1:
-                bag.write("/mppi/status", status(outcome, step, 0.5, base + 0.05), t(base + 0.05))
-                break
-            bag.write(
-                "/mppi/status",
-                status(PlannerStatus.PLANNING, step, 0.5, base + 0.05),
-                t(base + 0.05),
-            )
-            plan = ActionPlan()
-            plan.header.stamp = t(base)  # the observation it planned from
-            bag.write("/mppi/plan", plan, t(base + 0.1))
-            bag.write(
-                "/mppi/status",
-                status(PlannerStatus.EXECUTING, step, 1.0 + step, base + 0.2),
-                t(base + 0.2),
-            )
-            # The true rope jumps during the action; the analysis must take the observation's.
-            moved = goal + np.array([0.0, 0.5])
-            bag.write("/rope/state_true", numpy_to_rope_state(moved, t(base + 0.5)), t(base + 0.5))
+    bag.write("/rope/goal", numpy_to_rope_state(goal, t(0.5)), t(0.5))
+    for step, offset in enumerate(offsets_m):
+        base = 1.0 + step
+        true = (goal + np.array([0.0, offset]))[::-1]
+        bag.write("/rope/state_true", numpy_to_rope_state(true, t(base)), t(base))
+        estimate = goal + np.array([0.0, 2 * offset])
+        bag.write("/rope/state", numpy_to_rope_state(estimate, t(base)), t(base))
+        if step == len(offsets_m) - 1:
+            bag.write("/mppi/status", status(outcome, step, 0.5, base + 0.05), t(base + 0.05))
+            break
+        bag.write(
+            "/mppi/status",
+            status(PlannerStatus.PLANNING, step, 0.5, base + 0.05),
+            t(base + 0.05),
+        )
+        plan = ActionPlan()
+        plan.header.stamp = t(base)  # the observation it planned from
+        bag.write("/mppi/plan", plan, t(base + 0.1))
+        bag.write(
+            "/mppi/status",
+            status(PlannerStatus.EXECUTING, step, 1.0 + step, base + 0.2),
+            t(base + 0.2),
+        )
+        # The true rope jumps during the action; the analysis must take the observation's.
+        moved = goal + np.array([0.0, 0.5])
+        bag.write("/rope/state_true", numpy_to_rope_state(moved, t(base + 0.5)), t(base + 0.5))
 
 
 def test_l_of_t_is_read_at_each_observation_the_planner_used(tmp_path):
@@ -105,6 +111,28 @@ def test_analysis_refuses_what_it_cannot_read(tmp_path, capsys):
         bag.write("/rope/state_true", numpy_to_rope_state(rope()), rospy.Time(1))
     with pytest.raises(trial_analysis.TrialError, match="no goal"):
         trial_analysis.analyze_bag(no_goal)
+
+
+def test_a_killed_recording_is_named_and_reindexed_on_request(tmp_path, capsys):
+    path = str(tmp_path / "killed.bag")
+
+    def record_and_die() -> None:  # as a recorder killed with SIGKILL: no index written
+        bag = rosbag.Bag(path, "w")
+        write_trial_messages(bag, [0.10, 0.06, 0.03], PlannerStatus.STOPPED)
+        bag.flush()  # the chunk written, as a recorder's earlier chunks are when it is killed
+        bag._file.flush()  # out of Python's buffer into the file
+        os._exit(0)
+
+    child = multiprocessing.get_context("fork").Process(target=record_and_die)
+    child.start()
+    child.join(30)
+    out = ["--csv", str(tmp_path / "t.csv"), "--plot", str(tmp_path / "t.png")]
+    assert trial_analysis.analyze_main([path, *out]) == 1
+    err = capsys.readouterr().err
+    assert f"{path}: the bag is not indexed" in err and f"rosbag reindex {path}" in err
+    assert trial_analysis.analyze_main(["--reindex", path, *out]) == 0
+    curve = trial_analysis.analyze_bag(path)  # reindexed in place
+    np.testing.assert_allclose(curve.true_m, [0.10, 0.06, 0.03], atol=1e-9)
 
 
 def test_deviation_takes_the_better_ordering():

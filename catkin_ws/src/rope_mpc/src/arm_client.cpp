@@ -54,7 +54,8 @@ void ArmClient::onJoints(const sensor_msgs::JointState& msg) {
   joints_ = q;
 }
 
-std::string ArmClient::runTrajectory(const ExecutionStep& s) {
+std::string ArmClient::runTrajectory(const ExecutionStep& s,
+                                     const std::function<bool()>& cancelled) {
   // A wall-clock deadline: on sim time, simulated seconds can pass much faster than the
   // connection to the server is made.
   const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(10.0);
@@ -81,6 +82,10 @@ std::string ArmClient::runTrajectory(const ExecutionStep& s) {
   ros::WallTime still_since = ros::WallTime::now();
   while (!trajectory_client_.getState().isDone()) {
     if (!ros::ok()) return "shutting down";
+    if (cancelled && cancelled()) {
+      trajectory_client_.cancelGoal();  // the arm stops where it is
+      return "the trajectory was cancelled";
+    }
     const ros::Time now = ros::Time::now();
     if (now != last_tick) last_tick = now, still_since = ros::WallTime::now();
     const bool clock_stopped = (ros::WallTime::now() - still_since).toSec() > bound_s;
@@ -125,8 +130,8 @@ std::string ArmClient::release() {
   return srv.response.success ? "" : srv.response.message;
 }
 
-std::string ArmClient::run(const ExecutionStep& step) {
-  if (step.kind == ExecutionStep::Kind::kMove) return runTrajectory(step);
+std::string ArmClient::run(const ExecutionStep& step, const std::function<bool()>& cancelled) {
+  if (step.kind == ExecutionStep::Kind::kMove) return runTrajectory(step, cancelled);
   if (step.kind == ExecutionStep::Kind::kGrasp) return grasp();
   return release();
 }

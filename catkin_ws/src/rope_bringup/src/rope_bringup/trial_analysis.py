@@ -74,12 +74,36 @@ def nearest_in_time(series: list[tuple[float, np.ndarray]], t: float) -> np.ndar
     return series[int(np.argmin(np.abs(stamps - t)))][1]
 
 
-def analyze_bag(path: str) -> TrialCurve:
+def reindex_bag(path: str) -> None:
+    """Rebuilds the index of a bag whose recording was killed (what ``rosbag reindex`` does, in
+    place; the messages written before the kill are kept)."""
+    import rosbag  # noqa: PLC0415
+
+    try:
+        with rosbag.Bag(path, "a", allow_unindexed=True) as bag:
+            for _ in bag.reindex():
+                pass
+    except (OSError, rosbag.ROSBagException) as error:
+        raise TrialError(f"{path}: cannot be reindexed: {error}") from None
+
+
+def analyze_bag(path: str, reindex: bool = False) -> TrialCurve:
+    """The trial's L(t) from its bag; an unindexed bag (a recording killed with SIGKILL) is a
+    TrialError saying so, or with ``reindex`` is reindexed first."""
     import rosbag  # noqa: PLC0415 (ROS Python, imported where it is needed)
 
     curve = TrialCurve(bag=path)
     try:
         bag = rosbag.Bag(path)
+    except rosbag.ROSBagUnindexedException:
+        if not reindex:
+            raise TrialError(
+                f"{path}: the bag is not indexed (its recording was killed before it closed it); "
+                f"run `rosbag reindex {path}` or analyze_trials --reindex"
+            ) from None
+        print(f"analyze_trials: {path}: not indexed; reindexing", file=sys.stderr)
+        reindex_bag(path)
+        return analyze_bag(path, reindex=False)
     except (OSError, rosbag.ROSBagException) as error:
         raise TrialError(f"{path}: cannot be read as a rosbag: {error}") from None
     true_states: list[tuple[float, np.ndarray]] = []
@@ -223,13 +247,18 @@ def analyze_parser() -> argparse.ArgumentParser:
     parser.add_argument("--csv", default="trials.csv")
     parser.add_argument("--plot", default="trials.png")
     parser.add_argument("--json", action="store_true", help="print a JSON summary line")
+    parser.add_argument(
+        "--reindex",
+        action="store_true",
+        help="reindex a bag whose recording was killed (in place) instead of refusing it",
+    )
     return parser
 
 
 def analyze_main(argv: list[str] | None = None) -> int:
     args = analyze_parser().parse_args(argv)
     try:
-        curves = [analyze_bag(b) for b in args.bags]
+        curves = [analyze_bag(b, args.reindex) for b in args.bags]
     except TrialError as error:
         print(f"analyze_trials: {error}", file=sys.stderr)
         return 1

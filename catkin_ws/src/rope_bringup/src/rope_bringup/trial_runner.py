@@ -9,11 +9,13 @@
 A trial resets the simulator to the rope of seed S (or to the state in FILE, JSON with
 ``points_m`` like a goal file), latches the goal on ``/rope/goal`` with
 ``/mppi_node/max_steps`` set to N (and ``/mppi_node/goal_tolerance_m`` to M when given), and
-records until mppi_node reports REACHED or STOPPED (or the wall-clock timeout, or Ctrl-C); it
-then clears the goal and closes the bag, however it ended. ``trial_analysis`` reads the bag."""
+records until mppi_node reports REACHED or STOPPED (or the wall-clock timeout, or Ctrl-C or
+SIGTERM); it then clears the goal, waits up to 2 s for mppi_node to say so (the arm stops), and
+closes the bag, however it ended, before ROS shuts down. ``trial_analysis`` reads the bag."""
 
 import argparse
 import pathlib
+import signal
 import sys
 import threading
 import time
@@ -139,7 +141,17 @@ def run_main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 1
-    rospy.init_node("run_trial", anonymous=True)
+    # Ctrl-C and SIGTERM end the trial here instead of shutting rospy down at once: a publisher
+    # of a shut-down node drops its messages, and the goal-clearing one must reach mppi_node.
+    stop = threading.Event()
+
+    def on_signal(signum, _frame) -> None:
+        print(f"run_trial: {signal.Signals(signum).name}: ending the trial", file=sys.stderr)
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    rospy.init_node("run_trial", anonymous=True, disable_signals=True)
     half_workspace = 0.5 * float(rospy.get_param("/workspace_m", 1.0))
     goal_name = args.goal_state or f"--goal-seed {args.goal_seed}"
     for name, points in ((goal_name, goal_points), (args.start_state, start_points)):
@@ -173,9 +185,13 @@ def run_main(argv: list[str] | None = None) -> int:
     def on_true(msg) -> None:
         latest_true["points"] = rope_state_to_numpy(msg)
 
+    cleared = threading.Event()
+
     def on_status(msg) -> None:
         if started["stamp"] is None or msg.header.stamp < started["stamp"]:
             return
+        if msg.state == PlannerStatus.IDLE and msg.message == "goal cleared":
+            cleared.set()
         if (
             msg.state == PlannerStatus.PLANNING
             and not args.quiet
@@ -215,7 +231,7 @@ def run_main(argv: list[str] | None = None) -> int:
         if args.goal_tolerance_m is not None:
             rospy.set_param("/mppi_node/goal_tolerance_m", args.goal_tolerance_m)
         # Let the estimators see the reset rope before the planner takes its first observation.
-        rospy.sleep(1.0)
+        stop.wait(1.0)
         started["stamp"] = rospy.Time.now()
         goal_pub.publish(numpy_to_rope_state(goal_points, started["stamp"]))
         print(
@@ -223,21 +239,28 @@ def run_main(argv: list[str] | None = None) -> int:
             f"{args.goal_state or f'seed {args.goal_seed}'}, {args.steps} steps, bag {args.bag}",
             file=sys.stderr,
         )
-        while not finished.is_set() and not rospy.is_shutdown():
+        while not finished.is_set() and not stop.is_set() and not rospy.is_shutdown():
             if time.monotonic() - wall_start > args.timeout:
                 print(f"run_trial: timed out after {args.timeout:.0f} s", file=sys.stderr)
                 break
             finished.wait(0.2)
-    except KeyboardInterrupt:
-        print("run_trial: interrupted", file=sys.stderr)
     finally:
         empty = RopeState()
         empty.header.frame_id = "table"
-        goal_pub.publish(empty)  # no goal: the planner stops
-        time.sleep(0.5)  # let the latched message reach mppi_node before this node goes
+        empty.header.stamp = rospy.Time.now()
+        goal_pub.publish(empty)  # no goal: the planner stops, and the arm with it
+        # Until mppi_node says so (its status is recorded too), 2 s at most.
+        if not finished.is_set() and not cleared.wait(2.0):
+            print("run_trial: mppi_node did not confirm the cleared goal in 2 s", file=sys.stderr)
+        elif finished.is_set():
+            time.sleep(0.5)  # the latched message on its way before this node goes
         for s in subs:
             s.unregister()
         recorder.close()
+        rospy.signal_shutdown("trial over")
+    if stop.is_set():
+        print(f"run_trial: interrupted; bag {args.bag} closed", file=sys.stderr)
+        return 130
     if outcome["rejected"]:
         print(f"run_trial: mppi_node refused the goal: {outcome['rejected']}", file=sys.stderr)
     print(

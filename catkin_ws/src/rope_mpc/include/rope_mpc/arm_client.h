@@ -3,6 +3,7 @@
 // sim/pause. The same topics and services are the real Panda's.
 #pragma once
 
+#include <functional>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -38,12 +39,14 @@ class ArmClient {
   /// Sends a move step to panda/follow_trajectory and waits for it: the server within 10 s of
   /// wall time, the result within the motion's duration + 10 s of ROS time, and, while the ROS
   /// clock stands still (a stopped simulator), within that bound in wall time; a goal that runs
-  /// out is cancelled. On success the joints are its end.
-  std::string runTrajectory(const ExecutionStep& step);
+  /// out is cancelled, and so is one for which `cancelled` (polled while it runs) turns true.
+  /// On success the joints are its end.
+  std::string runTrajectory(const ExecutionStep& step, const std::function<bool()>& cancelled = {});
   std::string grasp();
   std::string release();
-  /// Runs one step of an ExecutionPlan with the arm (a move) or the gripper.
-  std::string run(const ExecutionStep& step);
+  /// Runs one step of an ExecutionPlan with the arm (a move, `cancelled` as runTrajectory) or the
+  /// gripper.
+  std::string run(const ExecutionStep& step, const std::function<bool()>& cancelled = {});
 
  private:
   void onJoints(const sensor_msgs::JointState& msg);

@@ -5,6 +5,8 @@
 // when a trial ends is TrialController's.
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -192,6 +194,7 @@ class MppiNode {
       {
         std::lock_guard<std::mutex> lock(mutex_);
         goal_.reset();
+        ++goal_generation_;  // an action under way stops
       }
       ROS_INFO("goal cleared");
       publishStatus(Status::IDLE, "goal cleared");
@@ -231,6 +234,7 @@ class MppiNode {
           throw rope_common::MessageError(std::string("goal not taken: ") + error.what());
         }
         goal_ = points;
+        ++goal_generation_;
         // The first plan starts from an observation made after the goal came (a trial resets
         // the rope just before: what the estimators said earlier is stale).
         observe_after_ = ros::Time::now() + ros::Duration(settle_time_s_);
@@ -248,10 +252,12 @@ class MppiNode {
     const RopePoints goal = orientGoal(state, goal_any);
     TrialController::Assessment assessment;
     std::string policy;
+    std::uint64_t generation = 0;  // the goal this step works for
     {
       std::lock_guard<std::mutex> lock(mutex_);
       assessment = trial_->assess(state, goal);
       policy = trial_->policy();
+      generation = goal_generation_;
     }
     average_m_ = assessment.average_m;
     maximum_m_ = assessment.maximum_m;
@@ -300,6 +306,7 @@ class MppiNode {
     }
     planning_time_s_ = (ros::WallTime::now() - started).toSec();
     pause.lift();
+    if (goalChanged(generation)) return;  // cleared or replaced while planning: not executed
     plan_pub_.publish(toActionPlan(plan, predicted, stamp));
     if (!execute_) {
       // Plan-only mode (a dry run on the robot): wait for the next observation.
@@ -309,7 +316,8 @@ class MppiNode {
     }
     for (int a = 0; a < actions_per_plan_; ++a) {
       const RopePoints& before = a == 0 ? state : predicted[a - 1];
-      if (!executeAction(before, plan.grasp_node, plan.actions.row(a).transpose())) {
+      if (!executeAction(before, plan.grasp_node, plan.actions.row(a).transpose(), generation)) {
+        if (goalChanged(generation)) return;  // stopped for the goal: not a failure
         std::string stopped;
         {
           std::lock_guard<std::mutex> lock(mutex_);
@@ -330,7 +338,15 @@ class MppiNode {
   }
 
   /// Plans every step of one action, then runs them; false (after reporting) on any failure.
-  bool executeAction(const RopePoints& state, int node, const Eigen::Vector2d& displacement) {
+  bool goalChanged(std::uint64_t generation) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return goal_generation_ != generation;
+  }
+
+  /// `generation`: the goal the action is for; when it is cleared or replaced, the arm stops
+  /// (the trajectory under way is cancelled), lets go and the action ends, false.
+  bool executeAction(const RopePoints& state, int node, const Eigen::Vector2d& displacement,
+                     std::uint64_t generation) {
     const std::optional<panda_model::JointVector> q = arm_.joints();
     if (!q) return fail("no joint_states received: cannot plan the arm's motion"), false;
     const int prev = std::max(0, node - 1),
@@ -346,8 +362,21 @@ class MppiNode {
       return fail(std::string("execution refused: ") + error.what()), false;
     }
     publishStatus(Status::EXECUTING, "node " + std::to_string(node));
+    const std::function<bool()> cancelled = [this, generation] { return goalChanged(generation); };
+    bool holding = false;  // the rope, between a grasp and its release
     for (const ExecutionStep& s : motion.steps) {
-      const std::string problem = arm_.run(s);
+      const std::string problem =
+          cancelled() ? "the goal was cleared or replaced" : arm_.run(s, cancelled);
+      if (!problem.empty() && cancelled()) {
+        ROS_WARN("%s: stopped, the goal was cleared or replaced", s.name.c_str());
+        if (holding || s.kind == ExecutionStep::Kind::kGrasp) {
+          const std::string released = arm_.release();  // nothing held once stopped
+          if (!released.empty()) ROS_ERROR("releasing after a stop: %s", released.c_str());
+        }
+        return false;
+      }
+      if (problem.empty() && s.kind == ExecutionStep::Kind::kGrasp) holding = true;
+      if (problem.empty() && s.kind == ExecutionStep::Kind::kRelease) holding = false;
       if (!problem.empty()) {
         // Reported at once: the clean-up below may wait on a simulator or arm that has stopped.
         report(s.name + ": " + problem);
@@ -444,6 +473,7 @@ class MppiNode {
 
   std::mutex mutex_;  // guards what the callbacks write: state_, goal_, observe_after_, trial_
   std::unique_ptr<TrialController> trial_;
+  std::uint64_t goal_generation_ = 0;  ///< one more with each goal set or cleared
   std::optional<RopePoints> state_, goal_;
   ros::Time state_stamp_, observe_after_;
   ros::WallTime state_wall_;  ///< when the last valid state arrived
