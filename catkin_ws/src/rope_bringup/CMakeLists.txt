@@ -11,7 +11,7 @@ catkin_package()
 # modules in src/rope_bringup are run with `python -m`.
 install(DIRECTORY config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 install(PROGRAMS scripts/start_stack scripts/set_goal scripts/run_trial scripts/analyze_trials
-  scripts/demo scripts/experiment_manipulation scripts/bench_planning
+  scripts/demo scripts/experiment_manipulation scripts/bench_planning scripts/soak
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 catkin_install_python(PROGRAMS scripts/bench_refine scripts/results_tables DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
