@@ -6,6 +6,7 @@ import math
 import multiprocessing
 import os
 import re
+import time
 
 import numpy as np
 import pytest
@@ -286,3 +287,26 @@ def test_experiment_report_keeps_a_record_per_trial_that_outlives_the_bags(tmp_p
         marker.unlink()
     assert experiment.finished_pairs(tmp_path, "mppi") == [0]  # the record alone counts
     assert experiment.report(tmp_path) == first
+
+
+def test_a_service_call_that_never_answers_is_bounded():
+    from rope_bringup.trial_runner import call_within
+
+    class Hung:
+        resolved_name = "/sim/reset"
+
+        def __call__(self, **request):
+            time.sleep(5.0)
+
+    began = time.monotonic()
+    with pytest.raises(TimeoutError, match="/sim/reset did not answer within 0.3 s"):
+        call_within(Hung(), 0.3, seed=1)
+    assert time.monotonic() - began < 2.0
+
+    def fails(**request):
+        raise ValueError(f"refused {request}")
+
+    fails.resolved_name = "/x"
+    with pytest.raises(ValueError, match="refused"):
+        call_within(fails, 1.0, seed=2)
+    assert call_within(lambda **r: r["seed"] + 1, 1.0, seed=2) == 3

@@ -70,6 +70,30 @@ class TrialRecorder:
                 self.bag.close()
 
 
+RESET_TIMEOUT_S = 30.0  # wall seconds for /sim/reset to answer (it settles the rope first)
+
+
+def call_within(proxy, timeout_s: float, **request):
+    """``proxy(**request)`` (a rospy.ServiceProxy), or TimeoutError after ``timeout_s`` of wall
+    time: rospy's call blocks until the server answers, and a stopped server never does."""
+    result: dict = {}
+
+    def call() -> None:
+        try:
+            result["answer"] = proxy(**request)
+        except Exception as error:  # noqa: BLE001 (handed to the caller's thread as it is)
+            result["error"] = error
+
+    worker = threading.Thread(target=call, daemon=True)
+    worker.start()
+    worker.join(timeout_s)
+    if worker.is_alive():
+        raise TimeoutError(f"{proxy.resolved_name} did not answer within {timeout_s:g} s")
+    if "error" in result:
+        raise result["error"]
+    return result["answer"]
+
+
 def run_parser() -> argparse.ArgumentParser:
     """run_trial's arguments."""
     parser = argparse.ArgumentParser(prog="run_trial", description="one recorded closed-loop trial")
@@ -166,10 +190,11 @@ def run_main(argv: list[str] | None = None) -> int:
         rospy.wait_for_service("/sim/reset", timeout=30)
         reset_rope = rospy.ServiceProxy("/sim/reset", ResetRope)
         if start_points is not None:
-            reset = reset_rope(state=numpy_to_rope_state(start_points))
+            request = {"state": numpy_to_rope_state(start_points)}
         else:
-            reset = reset_rope(seed=args.start_seed)
-    except (rospy.ROSException, rospy.ServiceException) as error:
+            request = {"seed": args.start_seed}
+        reset = call_within(reset_rope, RESET_TIMEOUT_S, **request)
+    except (rospy.ROSException, rospy.ServiceException, TimeoutError) as error:
         print(f"run_trial: /sim/reset failed: {error}", file=sys.stderr)
         return 1
     if not reset.success:
