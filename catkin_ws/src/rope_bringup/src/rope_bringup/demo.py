@@ -24,7 +24,7 @@ import rospy
 from cv_bridge import CvBridge
 from sensor_msgs.msg import Image
 
-from rope_bringup import goals, trial_analysis
+from rope_bringup import goals, trial_analysis, trial_runner
 from rope_common import overlays
 from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
 from rope_common.metrics import deviation
@@ -152,9 +152,16 @@ def main(argv: list[str] | None = None) -> int:
         file=sys.stderr,
     )
 
-    trial = subprocess.run(
+    trial = subprocess.Popen(
         [sys.executable, "-m", *trial_arguments(out, args.start_seed, args.steps)]
     )
+    # Ctrl-C or SIGTERM (start_stack passes a Ctrl-C on as SIGTERM): the trial clears the goal
+    # and closes its bag, then the demo ends.
+    stop = trial_runner.forward_signals(trial)
+    trial.wait()
+    if stop["signal"] is not None:
+        print(f"demo: interrupted; the trial's bag is {out}/trial.bag", file=sys.stderr)
+        return 128 + stop["signal"]
     if not (out / "trial.bag").exists():
         print("demo: the trial recorded no bag", file=sys.stderr)
         return 1

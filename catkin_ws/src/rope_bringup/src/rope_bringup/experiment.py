@@ -42,14 +42,13 @@ import dataclasses
 import json
 import math
 import pathlib
-import signal
 import subprocess
 import sys
 import time
 
 import numpy as np
 
-from rope_bringup import goals, layouts, trial_analysis
+from rope_bringup import goals, layouts, trial_analysis, trial_runner
 from rope_common.metrics import deviation
 
 METHODS = ("mppi", "random_shooting", "greedy")
@@ -247,7 +246,7 @@ def run_all(args: argparse.Namespace) -> int:
         command += ["--timeout", str(args.trial_timeout)]
         command += ["--goal-tolerance-m", str(args.goal_tolerance_m)]
         child = subprocess.Popen(command)
-        stop = _forward_signals_to(child)
+        stop = trial_runner.forward_signals(child)
         returncode = child.wait()
         if stop["signal"] is not None:
             print(
@@ -267,19 +266,6 @@ def run_all(args: argparse.Namespace) -> int:
             )
         report(out)
     return 0
-
-
-def _forward_signals_to(child: subprocess.Popen) -> dict:
-    """SIGTERM and SIGINT go on to the running trial (which closes its bag) and end the loop."""
-    stop = {"signal": None}
-
-    def handler(signum, _frame):
-        stop["signal"] = signum
-        child.send_signal(signal.SIGTERM)
-
-    signal.signal(signal.SIGTERM, handler)
-    signal.signal(signal.SIGINT, handler)
-    return stop
 
 
 def report(out: pathlib.Path) -> dict:

@@ -94,6 +94,21 @@ def call_within(proxy, timeout_s: float, **request):
     return result["answer"]
 
 
+def forward_signals(child) -> dict:
+    """SIGTERM and SIGINT to this process go on to the running trial ``child`` (a Popen of
+    run_trial, which then clears the goal and closes its bag) as SIGTERM; the returned dict's
+    "signal" says which came (None while none has)."""
+    stop = {"signal": None}
+
+    def handler(signum, _frame):
+        stop["signal"] = signum
+        child.send_signal(signal.SIGTERM)
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+    return stop
+
+
 def run_parser() -> argparse.ArgumentParser:
     """run_trial's arguments."""
     parser = argparse.ArgumentParser(prog="run_trial", description="one recorded closed-loop trial")

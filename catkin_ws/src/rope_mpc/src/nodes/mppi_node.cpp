@@ -4,7 +4,9 @@
 // panda/follow_trajectory and the gripper services. Thin adapter: parameters, messages, the loop;
 // when a trial ends is TrialController's.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <csignal>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -33,6 +35,11 @@ namespace {
 
 using rope_common::RopePoints;
 using Status = rope_msgs::PlannerStatus;
+
+// Ctrl-C or SIGTERM: the loop ends after stopping the arm (the trajectory under way cancelled,
+// the rope let go) while ROS is still up; roscpp's own handler would shut ROS down first.
+std::atomic<bool> g_stop_requested{false};
+void onStopSignal(int) { g_stop_requested = true; }
 
 using rope_common::above;
 using rope_common::atLeast;
@@ -133,7 +140,7 @@ class MppiNode {
     ros::WallRate idle(20.0);
     std::optional<ros::WallTime> waiting_since;  // for a fresh state, with a trial going
     bool stale_reported = false;
-    while (ros::ok()) {
+    while (ros::ok() && !g_stop_requested) {
       std::optional<RopePoints> state, goal;
       ros::Time stamp, observe_after;
       bool done = false;
@@ -306,7 +313,8 @@ class MppiNode {
     }
     planning_time_s_ = (ros::WallTime::now() - started).toSec();
     pause.lift();
-    if (goalChanged(generation)) return;  // cleared or replaced while planning: not executed
+    // Cleared or replaced while planning, or the node stopping: not executed.
+    if (g_stop_requested || goalChanged(generation)) return;
     plan_pub_.publish(toActionPlan(plan, predicted, stamp));
     if (!execute_) {
       // Plan-only mode (a dry run on the robot): wait for the next observation.
@@ -317,7 +325,7 @@ class MppiNode {
     for (int a = 0; a < actions_per_plan_; ++a) {
       const RopePoints& before = a == 0 ? state : predicted[a - 1];
       if (!executeAction(before, plan.grasp_node, plan.actions.row(a).transpose(), generation)) {
-        if (goalChanged(generation)) return;  // stopped for the goal: not a failure
+        if (g_stop_requested || goalChanged(generation)) return;  // stopped: not a failure
         std::string stopped;
         {
           std::lock_guard<std::mutex> lock(mutex_);
@@ -362,13 +370,16 @@ class MppiNode {
       return fail(std::string("execution refused: ") + error.what()), false;
     }
     publishStatus(Status::EXECUTING, "node " + std::to_string(node));
-    const std::function<bool()> cancelled = [this, generation] { return goalChanged(generation); };
+    const std::function<bool()> cancelled = [this, generation] {
+      return g_stop_requested || goalChanged(generation);
+    };
     bool holding = false;  // the rope, between a grasp and its release
     for (const ExecutionStep& s : motion.steps) {
       const std::string problem =
           cancelled() ? "the goal was cleared or replaced" : arm_.run(s, cancelled);
       if (!problem.empty() && cancelled()) {
-        ROS_WARN("%s: stopped, the goal was cleared or replaced", s.name.c_str());
+        ROS_WARN("%s: stopped, %s", s.name.c_str(),
+                 g_stop_requested ? "the node is stopping" : "the goal was cleared or replaced");
         if (holding || s.kind == ExecutionStep::Kind::kGrasp) {
           const std::string released = arm_.release();  // nothing held once stopped
           if (!released.empty()) ROS_ERROR("releasing after a stop: %s", released.c_str());
@@ -489,16 +500,21 @@ class MppiNode {
 }  // namespace rope_mpc
 
 int main(int argc, char** argv) {
-  ros::init(argc, argv, "mppi_node");
+  ros::init(argc, argv, "mppi_node", ros::init_options::NoSigintHandler);
+  std::signal(SIGINT, rope_mpc::onStopSignal);
+  std::signal(SIGTERM, rope_mpc::onStopSignal);
   ros::NodeHandle nh, pnh("~");
   try {
     ros::AsyncSpinner spinner(2);
     spinner.start();
     rope_mpc::MppiNode node(nh, pnh);
     node.run();
+    if (rope_mpc::g_stop_requested) ROS_INFO("mppi_node: stopping (signal); the arm is stopped");
   } catch (const std::exception& error) {
     ROS_FATAL_STREAM("mppi_node: " << error.what());
+    ros::shutdown();
     return 1;
   }
+  ros::shutdown();
   return 0;
 }
