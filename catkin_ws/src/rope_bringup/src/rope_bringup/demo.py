@@ -136,7 +136,15 @@ def main(argv: list[str] | None = None) -> int:
 
     print("demo: laying the goal rope and taking its picture", file=sys.stderr)
     goal_true = bent(goals.goal_from_seed(args.start_seed), args.bend_m)
-    answer = reset(state=numpy_to_rope_state(goal_true, rospy.Time.now()))
+    try:
+        answer = trial_runner.call_within(
+            reset,
+            trial_runner.RESET_TIMEOUT_S,
+            state=numpy_to_rope_state(goal_true, rospy.Time.now()),
+        )
+    except (TimeoutError, rospy.ServiceException) as error:
+        print(f"demo: /sim/reset failed: {error}", file=sys.stderr)
+        return 1
     if not answer.success:
         print(f"demo: /sim/reset refused the goal rope: {answer.message}", file=sys.stderr)
         return 1
