@@ -28,11 +28,8 @@ from rope_common.testing import wait_for
 from rope_msgs.msg import PlannerStatus, RopeState
 from rope_msgs.srv import ResetRope
 
-ANGLE = np.radians(70.0)
-DIRECTION = np.array([np.cos(ANGLE), np.sin(ANGLE)])
-NORMAL = np.array([-DIRECTION[1], DIRECTION[0]])
-ROPE = np.array([-0.1, 0.0]) + np.linspace(-0.5, 0.5, 65)[:, None] * DIRECTION
-GOAL = ROPE - 0.05 * NORMAL
+# The straight rope and the goal 5 cm beside it of failed_actions.test (run from this folder).
+from check_failed_actions import GOAL, ROPE  # noqa: E402 isort: skip
 
 
 def pid_of(node: str) -> int:
@@ -74,6 +71,13 @@ class ProcessFaultsTest(unittest.TestCase):
     def first(self, wall: float, predicate) -> tuple[float, PlannerStatus] | None:
         return next(((t, s) for t, s in self.since(wall) if predicate(s)), None)
 
+    def await_state(
+        self, wall: float, state: int, what: str, timeout_s: float
+    ) -> tuple[float, PlannerStatus]:
+        """The first status in ``state`` seen after ``wall``, waiting up to ``timeout_s``."""
+        wait_for(lambda: self.first(wall, lambda s: s.state == state), what, timeout_s)
+        return self.first(wall, lambda s: s.state == state)
+
     def start_trial(self) -> float:
         reset = rospy.ServiceProxy("/sim/reset", ResetRope)(state=numpy_to_rope_state(ROPE))
         self.assertTrue(reset.success, reset.message)
@@ -91,11 +95,7 @@ class ProcessFaultsTest(unittest.TestCase):
 
     def test_1_simulator_stopped_while_executing_fails_within_the_bound(self) -> None:
         began = self.start_trial()
-        wait_for(
-            lambda: self.first(began, lambda s: s.state == PlannerStatus.EXECUTING),
-            "an action being executed",
-            90,
-        )
+        self.await_state(began, PlannerStatus.EXECUTING, "an action being executed", 90)
         time.sleep(0.3)  # inside the first trajectory
         sim = pid_of("/sim_node")
         os.kill(sim, signal.SIGSTOP)
@@ -103,12 +103,9 @@ class ProcessFaultsTest(unittest.TestCase):
         try:
             # Every trajectory of an action is a few seconds long: its duration + 10 s of wall
             # time bounds the wait, with 5 s for the report to come.
-            wait_for(
-                lambda: self.first(stopped_at, lambda s: s.state == PlannerStatus.FAILED),
-                "FAILED with the simulator stopped",
-                30,
+            seen, failed = self.await_state(
+                stopped_at, PlannerStatus.FAILED, "FAILED with the simulator stopped", 30
             )
-            seen, failed = self.first(stopped_at, lambda s: s.state == PlannerStatus.FAILED)
             # a trajectory that did not finish, or a gripper call that was not answered
             self.assertRegex(failed.message, "not executed|did not answer", failed.message)
             self.assertLess(seen - stopped_at, 25.0, failed.message)
@@ -116,10 +113,8 @@ class ProcessFaultsTest(unittest.TestCase):
             os.kill(sim, signal.SIGCONT)
         continued_at = time.monotonic()
         # The loop goes on once the simulator runs again: another action is executed.
-        wait_for(
-            lambda: self.first(continued_at, lambda s: s.state == PlannerStatus.EXECUTING),
-            "an action executed after SIGCONT",
-            90,
+        self.await_state(
+            continued_at, PlannerStatus.EXECUTING, "an action executed after SIGCONT", 90
         )
         self.end_trial()
 
@@ -129,12 +124,9 @@ class ProcessFaultsTest(unittest.TestCase):
         try:
             began = self.start_trial()
             # ~rollout_timeout_s 3 s per call, ~max_planning_outage_s 6 s: STOPPED in about 10 s.
-            wait_for(
-                lambda: self.first(began, lambda s: s.state == PlannerStatus.STOPPED),
-                "STOPPED with the dynamics server hung",
-                40,
+            _, stopped = self.await_state(
+                began, PlannerStatus.STOPPED, "STOPPED with the dynamics server hung", 40
             )
-            _, stopped = self.first(began, lambda s: s.state == PlannerStatus.STOPPED)
             self.assertIn("~max_planning_outage_s", stopped.message)
             self.assertIn("did not answer within 3 s of wall time", stopped.message)
             failures = [s for _, s in self.since(began) if s.state == PlannerStatus.FAILED]
@@ -143,8 +135,9 @@ class ProcessFaultsTest(unittest.TestCase):
             os.kill(dynamics, signal.SIGCONT)
         # Continued, the server answers again and a new goal is planned and executed.
         began = self.start_trial()
-        wait_for(
-            lambda: self.first(began, lambda s: s.state == PlannerStatus.EXECUTING),
+        self.await_state(
+            began,
+            PlannerStatus.EXECUTING,
             "an action executed after the dynamics server was continued",
             90,
         )
@@ -153,38 +146,20 @@ class ProcessFaultsTest(unittest.TestCase):
 
     def test_3_silent_camera_is_reported_stale_and_planning_resumes(self) -> None:
         began = self.start_trial()
-        wait_for(
-            lambda: self.first(began, lambda s: s.state == PlannerStatus.EXECUTING),
-            "an action being executed",
-            90,
-        )
+        self.await_state(began, PlannerStatus.EXECUTING, "an action being executed", 90)
         type(self).silent = True  # no state for 5 s, from during an action
         silent_at = time.monotonic()
         try:
-            try:
-                wait_for(
-                    lambda: self.first(silent_at, lambda s: s.state == PlannerStatus.STALE),
-                    "STALE with no states",
-                    30,
-                )
-            except AssertionError as error:
-                seen = [(round(t - silent_at, 2), s.state, s.message) for t, s in self.since(began)]
-                raise AssertionError(f"{error}; statuses since the goal: {seen}") from None
-            _, stale = self.first(silent_at, lambda s: s.state == PlannerStatus.STALE)
+            seen, stale = self.await_state(silent_at, PlannerStatus.STALE, "STALE, no states", 30)
             self.assertIn("~stale_after_s", stale.message)
             time.sleep(max(0.0, 5.0 - (time.monotonic() - silent_at)))
             # Nothing was planned on the last state while it was silent.
-            seen, _ = self.first(silent_at, lambda s: s.state == PlannerStatus.STALE)
             planned = [s for t, s in self.since(seen) if s.state == PlannerStatus.PLANNING]
             self.assertEqual(planned, [], "planned on a stale state")
         finally:
             type(self).silent = False
         back_at = time.monotonic()
-        wait_for(
-            lambda: self.first(back_at, lambda s: s.state == PlannerStatus.PLANNING),
-            "planning once states come again",
-            30,
-        )
+        self.await_state(back_at, PlannerStatus.PLANNING, "planning once states come again", 30)
         self.end_trial()
 
     def test_4_ctrl_c_of_run_trial_clears_the_goal_and_closes_the_bag(self) -> None:
@@ -199,11 +174,7 @@ class ProcessFaultsTest(unittest.TestCase):
             began = time.monotonic()
             trial = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
             try:
-                wait_for(
-                    lambda: self.first(began, lambda s: s.state == PlannerStatus.EXECUTING),
-                    "run_trial's first action",
-                    90,
-                )
+                self.await_state(began, PlannerStatus.EXECUTING, "run_trial's first action", 90)
                 time.sleep(0.5)  # inside the action
                 trial.send_signal(signal.SIGINT)
                 interrupted_at = time.monotonic()

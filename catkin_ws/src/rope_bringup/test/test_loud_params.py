@@ -109,24 +109,17 @@ def test_a_node_refuses_a_bad_parameter_at_its_start(
     assert message in output, output
 
 
+def start_stack(config, run_dir) -> subprocess.CompletedProcess:
+    command = ["bash", str(PACKAGE / "scripts" / "start_stack"), "--config", str(config)]
+    command += ["--run-dir", str(run_dir)]
+    return subprocess.run(command, capture_output=True, text=True, timeout=60, cwd=ROOT)
+
+
 def test_start_stack_refuses_an_unknown_key_naming_it(tmp_path):
     config = tmp_path / "stack.yaml"
     text = (PACKAGE / "config" / "stack.yaml").read_text()
     config.write_text(text.replace("mppi_node:", "mpi_node:"))
-    proc = subprocess.run(
-        [
-            "bash",
-            str(PACKAGE / "scripts" / "start_stack"),
-            "--config",
-            str(config),
-            "--run-dir",
-            str(tmp_path / "run"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        cwd=ROOT,
-    )
+    proc = start_stack(config, tmp_path / "run")
     assert proc.returncode == 2, proc.stderr
     assert "unknown key 'mpi_node' (did you mean 'mppi_node'?)" in proc.stderr
     assert not (tmp_path / "run").exists()  # refused before anything started
@@ -135,12 +128,6 @@ def test_start_stack_refuses_an_unknown_key_naming_it(tmp_path):
 def test_start_stack_refuses_a_node_key_that_is_not_a_dictionary(tmp_path):
     config = tmp_path / "stack.yaml"
     config.write_text("workspace_m: 1.0\nsim_node: 4.0\n")
-    proc = subprocess.run(
-        ["bash", str(PACKAGE / "scripts" / "start_stack"), "--config", str(config)],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        cwd=ROOT,
-    )
+    proc = start_stack(config, tmp_path / "run")
     assert proc.returncode == 2, proc.stderr
     assert "'sim_node' is 4.0, expected a dictionary of its parameters" in proc.stderr
