@@ -41,8 +41,16 @@ for decoder in place walk dsnt seeded; do
   rosrun rope_learning_py eval_perception --model "$out/dense_cpu/checkpoint.pt" \
     --data data/perception_00010.h5 --trace-decoder "$decoder" --json
 done | tee "$out/decoders_validation.jsonl"
-rosrun rope_learning_py export_checkpoint --kind perception --model "$out/dense_cpu" \
+# Six more epochs from the 10, Adam 3e-4 annealed again (the validation was still falling).
+rosrun rope_learning_py train_perception --config "$cfg/perception_dense_cpu.yaml" \
+  --data data/perception.h5 --extra-data data/perception_real.h5 --out "$out/dense_cpu_more" \
+  --init "$out/dense_cpu/checkpoint.pt" --epochs 6 --learning-rate 0.0003 --threads 2
+rosrun rope_learning_py export_checkpoint --kind perception --model "$out/dense_cpu_more" \
   --out models --name perception_cpu --trace-decoder seeded
+for decoder in place walk dsnt seeded; do
+  rosrun rope_learning_py eval_perception --model models/perception_cpu.pt \
+    --data data/perception_00010.h5 --trace-decoder "$decoder" --json
+done > results/perception/validation_decoders_perception_cpu.jsonl
 # Table I on the fresh test sets, by self-crossings, beside the other networks.
 rosrun rope_learning_py eval_perception --model models/perception_cpu.pt \
   --data data/perception_00010.h5 --json > results/perception/validation_perception_cpu.json
