@@ -13,12 +13,11 @@ start and goal pairs) until N actions have been planned. Meanwhile, counted in a
 - and a malformed image (8 x 8 pixels) on ``/camera/image_topdown`` after every 50th frame.
 
 After each fault the stack must be in a known state within a bound (``RECOVERY_S``): every node
-answering, and mppi_node planning or executing again (or a trial ended with its reason and the
-next one planning). At the end every node must answer (the malformed images dropped, not fatal)
-and every bag must be readable. ``DIR/soak.json`` holds the figures:
-faults injected and survived, actions planned and executed, bags readable, each node's peak
-memory (VmHWM), and the time taken. Exit 0 when every fault was survived and every bag is
-readable, else 1.
+answering, and a plan made (on ``/mppi/plan``) and executed after the fault ended. At the end
+every node must answer (the malformed images dropped, not fatal) and every bag must be readable.
+``DIR/soak.json`` holds the figures: faults injected and survived, actions planned, bags readable,
+each node's peak memory (VmHWM), and the time taken. Exit 0 when every fault was survived, every
+node answers and every bag is readable, else 1.
 """
 
 from __future__ import annotations
@@ -53,7 +52,7 @@ SCHEDULE = (
     (135, "stop_sim"),
     (165, "silent_camera"),
 )
-RECOVERY_S = 180.0  # wall seconds for the loop to plan or execute again after a fault ends
+RECOVERY_S = 180.0  # wall seconds for the loop to plan and execute again after a fault ends
 BAD_IMAGE_EVERY = 50
 STOP_SIM_S = 15.0
 SILENT_CAMERA_S = 10.0
@@ -105,6 +104,7 @@ class Soak:
         (self.out / "logs").mkdir(parents=True, exist_ok=True)
         self.lock = threading.Lock()
         self.plans = 0
+        self.plan_times: list[float] = []  # wall time of each plan published
         self.frames = 0
         self.bad_images = 0
         self.statuses: list[tuple[float, int, str]] = []  # (wall time, state, message)
@@ -121,6 +121,7 @@ class Soak:
     def on_plan(self, _msg) -> None:
         with self.lock:
             self.plans += 1
+            self.plan_times.append(time.monotonic())
 
     def on_status(self, msg) -> None:
         with self.lock:
@@ -237,15 +238,18 @@ class Soak:
         return pid == rosrun_pid or parent == rosrun_pid
 
     def recovered_since(self, since: float) -> tuple[bool, str]:
-        """Every node answering and mppi_node planning or executing after ``since``."""
+        """Every node answering and a plan made (published on /mppi/plan: its rollouts came
+        back) and an action executed after ``since``."""
         deadline = since + RECOVERY_S
-        working = (self.PlannerStatus.PLANNING, self.PlannerStatus.EXECUTING)
         while time.monotonic() < deadline:
             with self.lock:
-                seen = [s for t, s, _ in self.statuses if t >= since and s in working]
+                planned = any(t >= since for t in self.plan_times)
+                executed = any(
+                    t >= since and s == self.PlannerStatus.EXECUTING for t, s, _ in self.statuses
+                )
             missing = [n for n in NODES if pid_of(n) is None]
-            if seen and not missing:
-                return True, f"planning again after {time.monotonic() - since:.1f} s"
+            if planned and executed and not missing:
+                return True, f"a plan made and executed {time.monotonic() - since:.1f} s after"
             time.sleep(0.5)
         missing = [n for n in NODES if pid_of(n) is None]
         return False, f"no plan within {RECOVERY_S:.0f} s" + (
@@ -292,6 +296,7 @@ class Soak:
         for trial in trials:
             trial["readable"] = bag_readable(trial["bag"])
             readable.append(trial["readable"])
+        answering = [n for n in NODES if pid_of(n) is not None]  # before the restarted go
         for proc in self.restarted:
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGINT)
@@ -299,7 +304,6 @@ class Soak:
                     proc.wait(timeout=20)
                 except subprocess.TimeoutExpired:
                     os.killpg(proc.pid, signal.SIGKILL)
-        answering = [n for n in NODES if pid_of(n) is not None]
         injected = [f["fault"] for f in self.faults] + ["malformed_image"] * self.bad_images
         report = {
             "actions_planned": self.planned(),
