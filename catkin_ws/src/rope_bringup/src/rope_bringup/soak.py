@@ -210,18 +210,13 @@ class Soak:
             start_new_session=True,
         )
         self.restarted.append(proc)
-        # The killed node's service stays registered too: wait for the new node itself to answer
-        # (it advertises the service last, after loading its model).
+        # The killed node's service may still be registered: wait for the new node itself to
+        # answer as well (whether its rollouts work, recovered_since then shows by a plan).
         master = rosgraph.Master("/soak")
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
-            if pid_of("dynamics_server") == proc.pid or self.child_answers(proc.pid):
-                try:
-                    uri = master.lookupService("/dynamics/rollout")
-                    if uri:
-                        return True, "dynamics_server restarted"
-                except rosgraph.MasterError:
-                    pass
+            if self.child_answers(proc.pid) and service_registered(master, "/dynamics/rollout"):
+                return True, "dynamics_server restarted"
             time.sleep(0.5)
         return False, "the restarted dynamics_server did not advertise /dynamics/rollout in 120 s"
 
@@ -321,6 +316,15 @@ class Soak:
             "trial_runs": trials,
         }
         return report
+
+
+def service_registered(master, name: str) -> bool:
+    import rosgraph  # noqa: PLC0415
+
+    try:
+        return bool(master.lookupService(name))
+    except rosgraph.MasterError:
+        return False
 
 
 def bag_readable(path: str) -> bool:

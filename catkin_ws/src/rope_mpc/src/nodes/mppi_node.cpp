@@ -15,7 +15,6 @@
 #include <sstream>
 
 #include <ros/ros.h>
-#include <std_srvs/SetBool.h>
 
 #include "rope_common/node_params.h"
 #include "rope_common/rope_geometry.h"
