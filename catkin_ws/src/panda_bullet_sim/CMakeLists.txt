@@ -30,6 +30,7 @@ include_directories(SYSTEM ${catkin_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIRS} ${BULLE
 add_library(${PROJECT_NAME}
   src/camera_renderer.cpp
   src/dataset_generator.cpp
+  src/motion_replay.cpp
   src/rope_params.cpp
   src/rope_mechanics.cpp
   src/rope_world.cpp
@@ -41,7 +42,7 @@ target_link_libraries(${PROJECT_NAME} ${CORE_LIBRARIES} ${BULLET_LIBRARIES} ${Op
   ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} yaml-cpp)
 add_dependencies(${PROJECT_NAME} ${catkin_EXPORTED_TARGETS})
 
-foreach(tool bench_sim contact_sheet generate_dataset rope_state_for_seed)
+foreach(tool bench_sim contact_sheet generate_dataset replay_motion rope_state_for_seed)
   add_executable(${tool} src/tools/${tool}.cpp)
   # roslib: the tools find config/rope.yaml through ros::package
   target_link_libraries(${tool} ${PROJECT_NAME} ${catkin_LIBRARIES})
@@ -50,7 +51,8 @@ add_executable(sim_node src/nodes/sim_node.cpp src/nodes/sim_messages.cpp)
 target_link_libraries(sim_node ${PROJECT_NAME} ${catkin_LIBRARIES})
 add_dependencies(sim_node ${catkin_EXPORTED_TARGETS})
 
-install(TARGETS ${PROJECT_NAME} bench_sim contact_sheet generate_dataset rope_state_for_seed sim_node
+install(TARGETS ${PROJECT_NAME} bench_sim contact_sheet generate_dataset replay_motion
+  rope_state_for_seed sim_node
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
@@ -63,7 +65,8 @@ if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
   add_rostest(test/sim_node.test DEPENDENCIES sim_node)
   add_rostest(test/sim_node_stretch.test DEPENDENCIES sim_node)
-  foreach(name rope_params dataset_generator camera_renderer rope_world rope_mechanics rope_physics)
+  foreach(name rope_params dataset_generator camera_renderer rope_world rope_mechanics rope_physics
+      motion_replay)
     catkin_add_gtest(test_${name} test/test_${name}.cpp)
     target_link_libraries(test_${name} ${PROJECT_NAME} gtest_main)
   endforeach()
