@@ -16,6 +16,7 @@ catkin_install_python(
     scripts/eval_perception scripts/estimate_image scripts/bench_perception
     scripts/export_checkpoint scripts/finetune_perception scripts/eval_finetune scripts/eval_factors
     scripts/eval_photo_perception scripts/eval_tracking scripts/bench_image_loss
+    scripts/identify_sim_params
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 
 if(CATKIN_ENABLE_TESTING)

@@ -17,7 +17,7 @@
   <depend>cv_bridge</depend>
   <exec_depend>rope_models</exec_depend>  <!-- the shipped checkpoints the nodes load -->
   <exec_depend>rope_estimator_cpp</exec_depend>  <!-- refine_image, run by refine_client -->
-  <exec_depend>panda_bullet_sim</exec_depend>  <!-- bench_dynamics times the simulator beside the network -->
+  <exec_depend>panda_bullet_sim</exec_depend>  <!-- bench_dynamics times the simulator beside the network; identify_sim_params runs replay_motion -->
   <!-- torch, h5py, tqdm, matplotlib: the project's .venv (requirements.txt), not rosdep. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
