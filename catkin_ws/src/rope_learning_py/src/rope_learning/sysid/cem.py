@@ -70,7 +70,8 @@ class CemSettings:
     # Extra spread added to every iteration's distribution, falling linearly to none at the last
     # (noisy CEM: keeps the search from narrowing down along a flat direction too early)
     exploration_std: float = 0.05
-    polish_rounds: int = 15  # rounds of the local search after the CEM iterations (0: none)
+    polish_rounds: int = 30  # most rounds of the local search after the CEM (0: none)
+    polish_tolerance: float = 1e-3  # the local search ends when every step is shorter (unit)
 
     def __post_init__(self) -> None:
         if self.population < 2:
@@ -83,6 +84,8 @@ class CemSettings:
             raise ValueError(f"iterations is {self.iterations}, expected at least 1")
         if not 0 < self.initial_std <= 1:
             raise ValueError(f"initial_std is {self.initial_std}, expected 0 < std <= 1")
+        if not self.polish_tolerance > 0:
+            raise ValueError(f"polish_tolerance is {self.polish_tolerance}, expected > 0")
         if not 0 <= self.exploration_std <= 1:
             raise ValueError(f"exploration_std is {self.exploration_std}, expected 0 to 1")
         if self.polish_rounds < 0:
@@ -235,19 +238,25 @@ def _costs(evaluate, cache, iteration, candidates, result) -> np.ndarray:
 def _polish(evaluate, ranges, best, best_cost, cov, settings, cache, result, on_iteration):
     """A local pattern search from the CEM's best along the principal axes of its last
     distribution (so along and across a valley the search has found): each round tries a step
-    either way along every axis and moves to the best if it is better, doubling that axis's step,
-    else halves every step. The CEM finds the valley; this finds its floor, which the CEM's
-    sampling reaches only slowly."""
+    either way along every axis (and the last successful move once more) and moves to the best if
+    it is better, doubling that axis's step, else halves every step; it ends when every step is
+    shorter than ``polish_tolerance``. The CEM finds the valley; this finds its floor, which the
+    CEM's sampling reaches only slowly."""
     x = np.array([r.to_unit(best[r.key]) for r in ranges])
     variances, axes = np.linalg.eigh(cov)
     steps = np.clip(2 * np.sqrt(np.maximum(variances, 0)), 0.01, 0.1)
+    moved = None  # the last successful move, tried again (a pattern move) in the next round
     for k in range(settings.polish_rounds):
+        if steps.max() < settings.polish_tolerance:
+            break
         iteration = settings.iterations + k
         units = [
             np.clip(x + sign * step * axis, 0, 1)
             for step, axis in zip(steps, axes.T, strict=True)
             for sign in (1, -1)
         ]
+        if moved is not None:
+            units.append(np.clip(x + moved, 0, 1))
         candidates = [
             {r.key: r.from_unit(u) for r, u in zip(ranges, row, strict=True)} for row in units
         ]
@@ -256,9 +265,12 @@ def _polish(evaluate, ranges, best, best_cost, cov, settings, cache, result, on_
         if values[j] < best_cost:
             # a success: move there, and try a longer step along that axis next time (a valley
             # the CEM narrowed down too early is followed instead of crept along)
+            moved = units[j] - x
             x, best_cost, best = units[j], float(values[j]), candidates[j]
-            steps[j // 2] = min(2 * steps[j // 2], 0.25)
+            if j < 2 * len(steps):
+                steps[j // 2] = min(2 * steps[j // 2], 0.25)
         else:
+            moved = None
             steps = steps * 0.5
         record = {
             "iteration": iteration,

@@ -180,17 +180,14 @@ def load_motion(args: argparse.Namespace, horizon: int) -> motion_io.Motion:
     return recorded
 
 
-def fingerprint(args, ranges, motion_text: str, base: dict) -> dict:
+def fingerprint(args, ranges, motion_text: str, base: dict, settings: CemSettings) -> dict:
+    """What a run's cache depends on: a folder holding another run's cache is refused."""
     return {
         "motion_sha1": hashlib.sha1(motion_text.encode()).hexdigest(),
         "ranges": [[r.key, r.low, r.high] for r in ranges],
         "start": {r.key: base[r.key] for r in ranges},
         "base_params": base,
-        "population": args.population,
-        "elites": args.elites,
-        "iterations": args.iterations,
-        "polish_rounds": args.polish_rounds,
-        "seed": args.seed,
+        **vars(settings),
         "horizon": args.horizon,
     }
 
@@ -337,7 +334,7 @@ def identify(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     motion_path = out / MOTION_FILE
     motion_io.write_motion(recorded, motion_path)
-    run = fingerprint(args, ranges, motion_path.read_text(), base)
+    run = fingerprint(args, ranges, motion_path.read_text(), base, settings)
     prepare_out(out, run, resume=not args.no_resume)
     log(
         f"identify_sim_params: {recorded.actions} actions in {len(recorded.sequences)} sequences "
