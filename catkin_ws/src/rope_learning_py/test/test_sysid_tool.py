@@ -82,7 +82,8 @@ def test_identifies_friction_and_resumes(hidden_recording, tmp_path):
     assert check.returncode == 0, check.stderr
     assert "friction_coefficient: 0.2" in check.stdout
     report = json.loads((tmp_path / "run/report.json").read_text())
-    assert len(report["scan"]["friction_coefficient"]) == 3
+    assert len(report["scan"]["friction_coefficient"]) == 4  # the grid and the found value
+    assert report["scan_spread"]["friction_coefficient"] > 2
     assert (tmp_path / "run/scan.png").stat().st_size > 0
     # Again: every replay comes from the cache, and the answer is the same.
     again = identify(*args)

@@ -29,6 +29,10 @@ SEARCHABLE = {
 }
 DEFAULT_KEYS = list(SEARCHABLE)
 
+#: A key whose scan changes the cost by less than this factor over its range is reported as not
+#: pinned down by the recording.
+SPREAD_PINNED = 2.0
+
 MOTION_FILE = "motion.txt"
 CACHE_FILE = "evaluations.jsonl"
 RUN_FILE = "run.json"
@@ -377,18 +381,17 @@ def identify(args: argparse.Namespace) -> int:
 
     scan = {}
     if args.scan:
-        grid = np.linspace(0.0, 1.0, args.scan)
-        candidates = [{**result.best, r.key: r.from_unit(float(u))} for r in ranges for u in grid]
-        outcomes = evaluate(candidates, "identifiability scan")
-        for i, r in enumerate(ranges):
-            scan[r.key] = [
-                {"value": c[r.key], **costs_of(o)}
-                for c, o in zip(
-                    candidates[i * args.scan : (i + 1) * args.scan],
-                    outcomes[i * args.scan : (i + 1) * args.scan],
-                    strict=True,
-                )
-            ]
+        # per key: the grid over its range and the found value itself, the others at the found
+        grids = {
+            r.key: sorted(
+                {r.from_unit(float(u)) for u in np.linspace(0, 1, args.scan)} | {result.best[r.key]}
+            )
+            for r in ranges
+        }
+        candidates = [{**result.best, key: v} for key, grid in grids.items() for v in grid]
+        outcomes = iter(evaluate(candidates, "identifiability scan"))
+        for key, grid in grids.items():
+            scan[key] = [{"value": v, **costs_of(next(outcomes))} for v in grid]
         plot_scan(out / SCAN_PLOT, scan, ranges, result.best, reference)
 
     evaluated_on = {}
@@ -439,6 +442,10 @@ def identify(args: argparse.Namespace) -> int:
         "search_wall_s": search_s,
         "jobs": args.jobs,
         "scan": scan,
+        "scan_spread": {
+            key: max(p["cost"] for p in points) / min(p["cost"] for p in points)
+            for key, points in scan.items()
+        },
         "params_file": str(out / PARAMS_FILE),
     }
     (out / REPORT_FILE).write_text(json.dumps(report, indent=2) + "\n")
@@ -478,6 +485,12 @@ def summary_text(report: dict) -> str:
             f"{(1000 * horizon if horizon is not None else math.nan):>12.3f}"
         )
     lines.append("found: " + ", ".join(f"{k}={v:.4g}" for k, v in report["found_values"].items()))
+    loose = [k for k, spread in report["scan_spread"].items() if spread < SPREAD_PINNED]
+    if loose:
+        lines.append(
+            f"not pinned down by this recording (the cost changes by less than "
+            f"{SPREAD_PINNED:g} times over the range): {', '.join(loose)}"
+        )
     lines.append(f"wrote {report['params_file']} and report.json, cem.png, scan.png beside it")
     return "\n".join(lines)
 
