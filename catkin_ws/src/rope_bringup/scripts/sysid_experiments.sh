@@ -36,10 +36,13 @@ step "identify from true states (100 actions, 5 keys)"
 rosrun rope_learning_py identify_sim_params --data "$RUNS/hidden.h5" --out "$RUNS/true_states" \
   "${REFERENCE[@]}" | tee "$RUNS/true_states.txt"
 
-step "identify from noisy states (smooth noise of 1 cm RMS per point), measured on the clean recording"
-rosrun rope_learning_py identify_sim_params --data "$RUNS/hidden.h5" --out "$RUNS/noisy_states" \
-  --state-noise-m 0.01 --evaluate-data "$RUNS/hidden.h5" --scan 0 "${REFERENCE[@]}" \
-  | tee "$RUNS/noisy_states.txt"
+step "identify from noisy states (smooth noise of 3 and 10 mm RMS per point), measured on the clean recording"
+for noise in "3 0.003" "10 0.01"; do
+  read -r noise_mm noise_m <<<"$noise"
+  rosrun rope_learning_py identify_sim_params --data "$RUNS/hidden.h5" \
+    --out "$RUNS/noisy_${noise_mm}mm" --state-noise-m "$noise_m" \
+    --evaluate-data "$RUNS/hidden.h5" --scan 0 "${REFERENCE[@]}" | tee "$RUNS/noisy_${noise_mm}mm.txt"
+done
 
 step "trial rosbags from a stack whose simulator has the hidden parameters"
 python - "$RUNS/stack_hidden.yaml" "${HIDDEN[@]}" <<'PY'
@@ -49,7 +52,8 @@ config["sim_node"]["rope_overrides"] = sys.argv[2:]
 open(sys.argv[1], "w").write(yaml.safe_dump(config, sort_keys=False))
 PY
 trials=()
-for pair in "11 21" "12 22" "13 23"; do
+# Pairs whose settled ropes lie inside the workspace with the hidden parameters.
+for pair in "11 22" "12 23" "14 26"; do
   read -r start goal <<<"$pair"
   bag="$RUNS/bags/trial_$start.bag"
   [ -f "$bag" ] || trials+=("scripts/run_trial --start-seed $start --goal-seed $goal --steps 40 --bag $bag --quiet")
