@@ -440,6 +440,9 @@ def identify(args: argparse.Namespace) -> int:
             "history": result.history,
         },
         "search_wall_s": search_s,
+        # the simulator's own time over every replay of the search, this run's or the cache's:
+        # what the search costs, also after a resume
+        "search_replay_s": sum(float(e.get("wall_s", 0.0)) for e in cache.entries.values()),
         "jobs": args.jobs,
         "scan": scan,
         "scan_spread": {
