@@ -8,6 +8,7 @@
 #   rosrun rope_bringup sysid_experiments.sh [RUN_DIR]
 #
 # Default RUN_DIR=runs/sysid (relative to the repository root). About 90 minutes on 2 CPU cores.
+# SYSID_BAG_STATES=true leaves out the identification from the bags' estimated states (16 min).
 set -euo pipefail
 ROOT="$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")/../../../.." && pwd)"
 cd "$ROOT"
@@ -64,7 +65,7 @@ if [ ${#trials[@]} -gt 0 ]; then
   scripts/start_stack --config "$RUNS/stack_hidden.yaml" --run-dir "$RUNS/stack" -- \
     bash -c "${script% && }"
 fi
-for states in true estimated; do
+for states in ${SYSID_BAG_STATES:-true estimated}; do
   rosrun rope_learning_py identify_sim_params --bag "$RUNS"/bags/trial_*.bag --states "$states" \
     --out "$RUNS/bag_$states" --scan 0 "${REFERENCE[@]}" | tee "$RUNS/bag_$states.txt"
 done
