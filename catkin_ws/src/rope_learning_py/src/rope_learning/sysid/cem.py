@@ -103,6 +103,8 @@ class CemResult:
     evaluations: int = 0
     cached: int = 0
     covariance_unit: np.ndarray | None = None  # the last search distribution's, unit coordinates
+    start_outcome: dict = field(default_factory=dict)  # evaluate's result for the start
+    best_outcome: dict = field(default_factory=dict)  # and for the best
 
 
 class EvaluationCache:
@@ -174,13 +176,15 @@ def cem_minimize(
         candidates = [
             {r.key: r.from_unit(u) for r, u in zip(ranges, row, strict=True)} for row in units
         ]
-        values = _costs(evaluate, cache, iteration, candidates, result)
+        values, outcomes = _costs(evaluate, cache, iteration, candidates, result)
         if iteration == 0:
             start_cost = float(values[0])
+            result.start_outcome = outcomes[0]
         order = np.argsort(values, kind="stable")
         if values[order[0]] < best_cost:
             best_cost = float(values[order[0]])
             best = candidates[order[0]]
+            result.best_outcome = outcomes[order[0]]
         elite_units = units[order[: settings.elites]]
         a = settings.smoothing
         elite_mean = elite_units.mean(axis=0)
@@ -216,8 +220,9 @@ def cem_minimize(
     return result
 
 
-def _costs(evaluate, cache, iteration, candidates, result) -> np.ndarray:
-    """The costs of one batch of candidates: from the cache, or evaluated (and cached)."""
+def _costs(evaluate, cache, iteration, candidates, result) -> tuple[np.ndarray, list[dict]]:
+    """The costs of one batch of candidates and their outcomes: from the cache, or evaluated (and
+    cached)."""
     costs: list[dict | None] = [cache.get(iteration, i, c) for i, c in enumerate(candidates)]
     missing = [i for i, c in enumerate(costs) if c is None]
     result.cached += len(candidates) - len(missing)
@@ -232,7 +237,7 @@ def _costs(evaluate, cache, iteration, candidates, result) -> np.ndarray:
             costs[i] = cache.get(iteration, i, candidates[i])
     result.evaluations += len(candidates)
     values = np.array([c["cost"] for c in costs], dtype=float)
-    return np.where(np.isfinite(values), values, math.inf)
+    return np.where(np.isfinite(values), values, math.inf), costs
 
 
 def _polish(evaluate, ranges, best, best_cost, cov, settings, cache, result, on_iteration):
@@ -260,9 +265,10 @@ def _polish(evaluate, ranges, best, best_cost, cov, settings, cache, result, on_
         candidates = [
             {r.key: r.from_unit(u) for r, u in zip(ranges, row, strict=True)} for row in units
         ]
-        values = _costs(evaluate, cache, iteration, candidates, result)
+        values, outcomes = _costs(evaluate, cache, iteration, candidates, result)
         j = int(np.argmin(values))
         if values[j] < best_cost:
+            result.best_outcome = outcomes[j]
             # a success: move there, and try a longer step along that axis next time (a valley
             # the CEM narrowed down too early is followed instead of crept along)
             moved = units[j] - x

@@ -288,7 +288,7 @@ class UsageError(ValueError):
 
 
 def checked_options(args: argparse.Namespace):
-    """(CEM settings, ranges, parameter file, start parameters, reference values) from the
+    """(CEM settings, ranges, start parameters, reference values) from the
     options; UsageError naming the option and the value for anything the search or the
     simulator would refuse."""
     import rospkg  # noqa: PLC0415
@@ -324,13 +324,13 @@ def checked_options(args: argparse.Namespace):
             check_params(params_file, reference)
     except ValueError as error:
         raise UsageError(str(error)) from None
-    return settings, ranges, params_file, base, reference
+    return settings, ranges, base, reference
 
 
 def identify(args: argparse.Namespace) -> int:
     from tqdm import tqdm  # noqa: PLC0415
 
-    settings, ranges, params_file, base, reference = checked_options(args)
+    settings, ranges, base, reference = checked_options(args)
 
     log = (lambda text: None) if args.json else (lambda text: print(text, file=sys.stderr))
     out = pathlib.Path(args.out)
@@ -350,9 +350,9 @@ def identify(args: argparse.Namespace) -> int:
     base_file = out / "start_params.yaml"
     base_file.write_text(yaml.safe_dump(base, sort_keys=False))
 
-    def evaluate(candidates, desc="replays"):
+    def evaluate(candidates, desc="replays", motion=motion_path):
         with tqdm(total=len(candidates), desc=desc, disable=args.quiet, leave=False) as bar:
-            return replay_many(motion_path, base_file, candidates, args.horizon, args.jobs, bar)
+            return replay_many(motion, base_file, candidates, args.horizon, args.jobs, bar)
 
     cache = EvaluationCache(out / CACHE_FILE)
     started = time.monotonic()
@@ -371,11 +371,7 @@ def identify(args: argparse.Namespace) -> int:
     start = {r.key: float(base[r.key]) for r in ranges}
     result = cem_minimize(evaluate, ranges, start, settings, cache, on_iteration)
     search_s = time.monotonic() - started
-    start_entry = cache.get(0, 0, cem_start(ranges, start))
-    best_entry = next(
-        e for e in cache.entries.values() if e["values"] == result.best and e["iteration"] >= 0
-    )
-    measured = {"start": costs_of(start_entry), "found": costs_of(best_entry)}
+    measured = {"start": costs_of(result.start_outcome), "found": costs_of(result.best_outcome)}
     if reference:
         measured["reference"] = costs_of(evaluate([reference], "reference")[0])
 
@@ -404,10 +400,7 @@ def identify(args: argparse.Namespace) -> int:
             "found": result.best,
             **({"reference": reference} if reference else {}),
         }
-        with tqdm(total=len(named), desc="evaluate-data", disable=args.quiet, leave=False) as bar:
-            outcomes = replay_many(
-                clean_path, base_file, list(named.values()), args.horizon, args.jobs, bar
-            )
+        outcomes = evaluate(list(named.values()), "evaluate-data", clean_path)
         evaluated_on = {
             "path": args.evaluate_data,
             **{name: costs_of(o) for name, o in zip(named, outcomes, strict=True)},
@@ -467,11 +460,6 @@ def identify(args: argparse.Namespace) -> int:
     else:
         print(summary_text(report))
     return 0
-
-
-def cem_start(ranges, start: dict[str, float]) -> dict[str, float]:
-    """The first candidate cem_minimize evaluates: the start, clipped to the ranges."""
-    return {r.key: r.from_unit(min(max(r.to_unit(start[r.key]), 0.0), 1.0)) for r in ranges}
 
 
 def summary_text(report: dict) -> str:
