@@ -3,6 +3,7 @@ from the recording under given rope parameters, several parameter sets at a time
 
 from __future__ import annotations
 
+import functools
 import json
 import pathlib
 import subprocess
@@ -17,8 +18,9 @@ class ReplayError(RuntimeError):
     """replay_motion failed; the text has its message."""
 
 
+@functools.cache
 def replay_tool() -> str:
-    """The path of the built replay_motion (what rosrun would run)."""
+    """The path of the built replay_motion (what rosrun would run), looked up once."""
     from catkin.find_in_workspaces import find_in_workspaces  # noqa: PLC0415
 
     found = find_in_workspaces(
