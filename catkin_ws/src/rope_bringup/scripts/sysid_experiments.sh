@@ -7,8 +7,8 @@
 #
 #   rosrun rope_bringup sysid_experiments.sh [RUN_DIR]
 #
-# Default RUN_DIR=runs/sysid (relative to the repository root). About 90 minutes on 2 CPU cores.
-# SYSID_BAG_STATES=true leaves out the identification from the bags' estimated states (16 min).
+# Default RUN_DIR=runs/sysid (relative to the repository root). About 80 minutes on 2 CPU cores.
+# SYSID_BAG_STATES=true leaves out the identification from the bags' estimated states (9 min).
 set -euo pipefail
 ROOT="$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")/../../../.." && pwd)"
 cd "$ROOT"
