@@ -119,6 +119,7 @@ def from_bags(paths: list[str], states: str = "true", chunk: int = 10) -> Motion
     import rosbag  # noqa: PLC0415 (ROS Python, only for bags)
 
     from rope_common.conversions import rope_state_to_numpy  # noqa: PLC0415
+    from rope_msgs.msg import PlannerStatus  # noqa: PLC0415
 
     if states not in STATE_TOPICS:
         raise MotionError(f"states is '{states}', expected one of {sorted(STATE_TOPICS)}")
@@ -158,7 +159,7 @@ def from_bags(paths: list[str], states: str = "true", chunk: int = 10) -> Motion
         for _, topic, msg in sorted(events, key=lambda e: e[0]):
             if topic == "/mppi/status":
                 step = int(msg.step)
-                if msg.state in (3, 5):  # REACHED, STOPPED: the trial's last observation
+                if msg.state in (PlannerStatus.REACHED, PlannerStatus.STOPPED):  # the trial's end
                     marks.append((msg.header.stamp.to_sec(), step, None))
             elif msg.actions:
                 marks.append((msg.header.stamp.to_sec(), step, msg))
