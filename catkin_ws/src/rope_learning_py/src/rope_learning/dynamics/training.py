@@ -31,8 +31,10 @@ from rope_learning.dynamics.data import (
 from rope_learning.dynamics.features import apply_planar_transform, random_planar_transform
 from rope_learning.dynamics.models import CHECKPOINT_KIND, build_dynamics_model
 from rope_learning.dynamics.rollout import deviations, rollout
+from rope_learning.training import distributed
 from rope_learning.training.checkpoints import load_init_weights
 from rope_learning.training.curves import curve_figure, epochs_of, plot_training_loss, save_curves
+from rope_learning.training.devices import autocast, check_amp, to_device
 from rope_learning.training.fit import FitRun, progress_bar, set_learning_rate
 from rope_learning.training.run import options_from_dict
 
@@ -60,6 +62,9 @@ class TrainOptions:
     # on a CPU, after a compilation of a minute or two (so not for tiny runs). Batches then all
     # have batch_size windows (a last, smaller one is dropped) so that it compiles once.
     compile: bool = False
+    # Mixed precision of the forward passes: "none" or "bf16" (torch.autocast; the loss and the
+    # optimizer stay in float32).
+    amp: str = "none"
 
     @classmethod
     def from_dict(cls, values: dict[str, Any], source: str = "options") -> TrainOptions:
@@ -92,19 +97,33 @@ def batch_loss(
     generator: torch.Generator | None,
     device: torch.device,
     loss: str = "mse",
+    rows: torch.Tensor | None = None,
+    amp: str = "none",
 ) -> torch.Tensor:
+    """The loss of the global batch ``windows`` (B, 2: sequence, first step), or of its
+    ``rows`` only (a data-parallel process's part), with the augmentation drawn for the whole
+    batch either way."""
+    transform = random_planar_transform(len(windows), generator) if generator is not None else None
+    if rows is not None:
+        windows = windows[rows]
+        transform = transform[rows] if transform is not None else None
     seq, first = windows[:, 0], windows[:, 1]
     steps = first[:, None] + torch.arange(rollout_steps)[None]
     states = data.states[seq[:, None], torch.cat([steps, steps[:, -1:] + 1], 1)]  # (B, R+1, 65, 2)
     nodes = data.grasp_nodes[seq[:, None], steps]
     deltas = data.displacements_m[seq[:, None], steps]
-    if generator is not None:
-        transform = random_planar_transform(len(seq), generator)
+    if transform is not None:
         states = apply_planar_transform(transform, states)
         deltas = apply_planar_transform(transform, deltas)
-    states, nodes, deltas = states.to(device), nodes.to(device), deltas.to(device)
-    predicted = rollout(model, states[:, 0], nodes, deltas)
-    return LOSSES[loss](predicted, states[:, 1:])
+    states, nodes, deltas = to_device(device, states, nodes, deltas)
+    with autocast(device, amp):
+        predicted = rollout(model, states[:, 0], nodes, deltas)
+    return LOSSES[loss](predicted.float(), states[:, 1:])
+
+
+def rollout_loss(model: torch.nn.Module, *args: Any, **kwargs: Any) -> torch.Tensor:
+    """``batch_loss`` with the model first, for a data-parallel LossModule."""
+    return batch_loss(model, *args, **kwargs)
 
 
 @torch.no_grad()
@@ -174,6 +193,7 @@ def train_dynamics(
     progress: bool = True,
     log: Callable[[str], None] = print,
     init_path: str | pathlib.Path | None = None,
+    world: distributed.World | None = None,
 ) -> dict[str, Any]:
     """Trains a model and writes ``out_path`` (the checkpoint, rewritten every epoch) and
     ``out_path`` with suffix .png (the loss curves). Returns the final metrics.
@@ -182,8 +202,15 @@ def train_dynamics(
     one-step run continued with a rollout loss); its name goes into the checkpoint.
 
     When ``out_path`` holds a checkpoint of the same config and options (and ``resume``), training
-    continues after its last finished epoch; a different config or options is an error."""
+    continues after its last finished epoch; a different config or options is an error.
+
+    Under torchrun (``world``, by default the one ``distributed.setup`` joined) each process
+    trains on its rows of every global batch of ``batch_size`` windows and rank 0 validates and
+    writes; see ``rope_learning.training.distributed``."""
     out_path = pathlib.Path(out_path)
+    world = world or distributed.current()
+    log, progress = world.log(log), progress and world.main
+    check_amp(options.amp, device)
     torch.manual_seed(options.seed)
     dev = torch.device(device)
     data, attrs = load_sequences(data_path)
@@ -213,7 +240,9 @@ def train_dynamics(
     steps_per_epoch = (
         options.steps_per_epoch or whole_batches or math.ceil(len(windows) / options.batch_size)
     )
-    train_model = torch.compile(model) if options.compile else model
+    train_model = world.wrap(
+        distributed.LossModule(torch.compile(model) if options.compile else model, rollout_loss)
+    )
     total_steps = steps_per_epoch * options.epochs
     log(
         f"training {model_config['model']} on {train_data.num_sequences} sequences "
@@ -230,7 +259,7 @@ def train_dynamics(
             )
         else:
             order = torch.randperm(len(windows), generator=generator)
-        losses, began = [], time.monotonic()
+        losses, sizes, began = [], [], time.monotonic()
         bar = progress_bar(
             steps_per_epoch, f"epoch {epoch + 1}/{options.epochs}", progress, mininterval=0.1
         )
@@ -241,30 +270,40 @@ def train_dynamics(
                 break
             if options.compile and len(chunk) < options.batch_size:
                 break
-            loss = batch_loss(
-                train_model,
+            if len(chunk) < world.size:
+                break  # a last batch too small to give every process a row
+            rows = world.rows(len(chunk)) if world.active else None
+            loss = train_model(
                 train_data,
                 chunk,
                 options.rollout_steps,
                 generator if options.augment else None,
                 dev,
                 options.loss,
+                rows=rows,
+                amp=options.amp,
             )
             if not torch.isfinite(loss):
                 raise FloatingPointError(f"training loss is {loss.item()} at epoch {epoch + 1}")
             optimizer.zero_grad(set_to_none=True)
-            loss.backward()
+            if world.active:
+                (loss * world.share(len(rows), len(chunk))).backward()
+            else:
+                loss.backward()
             if options.grad_clip > 0:
                 torch.nn.utils.clip_grad_norm_(parameters, options.grad_clip)
             optimizer.step()
             losses.append(loss.item())
+            sizes.append(len(chunk))
             if step % 20 == 0:
                 bar.set_postfix(loss=f"{np.mean(losses[-20:]):.4f}")
-        return {
-            "train_loss": float(np.mean(losses)),
-            "epoch_s": time.monotonic() - began,
-            **validate(model, val_data, options, dev),
-        }
+        if world.active:  # each step's loss over its whole batch, from the processes' parts
+            parts = [v * len(world.rows(n)) for v, n in zip(losses, sizes, strict=True)]
+            losses = [total / size for total, size in zip(world.sum(parts), sizes, strict=True)]
+        metrics = {"train_loss": float(np.mean(losses)), "epoch_s": time.monotonic() - began}
+        if world.main:
+            metrics.update(validate(model, val_data, options, dev))
+        return metrics
 
     def describe(metrics: dict[str, Any]) -> str:
         return (

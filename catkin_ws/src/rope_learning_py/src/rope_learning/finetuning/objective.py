@@ -66,7 +66,8 @@ def batch_objective(
 ) -> tuple[torch.Tensor | None, dict[str, float]]:
     """The batch's loss under Algorithm 1 and its counts. ``losses`` (B,) and ``points_px``
     (B, 65, 2) follow the frames of ``units`` (indices into the batch) in order. Returns
-    (loss or None when nothing contributes, {"effective", "below", "temporal", "loss_sum"})."""
+    (loss or None when nothing contributes, {"effective", "below", "temporal", "loss_sum",
+    "terms"}: the loss is the mean of "terms" terms)."""
     terms: list[torch.Tensor] = []
     values = losses.detach().tolist()
     below_count = temporal_count = 0
@@ -92,6 +93,7 @@ def batch_objective(
         "below": below_count,
         "temporal": temporal_count,
         "loss_sum": below_loss_sum,
+        "terms": len(terms),
     }
     if not terms:
         return None, counts

@@ -58,8 +58,11 @@ from rope_learning.perception.inference import CHECKPOINT_KIND, predict
 from rope_learning.perception.metrics import perception_metrics
 from rope_learning.perception.model import PerceptionNet, normalize_images
 from rope_learning.perception.training import recalibrate_batch_norm
+from rope_learning.training import distributed
 from rope_learning.training.curves import curve_figure, epochs_of, save_curves
 from rope_learning.training.fit import FitRun, progress_bar
+
+TOTALS = ("effective", "below", "temporal", "loss_sum", "terms")
 
 
 def plot_finetune_history(history: list[dict[str, float]], path: pathlib.Path, title: str) -> None:
@@ -99,12 +102,20 @@ def finetune_perception(
     resume: bool = True,
     progress: bool = True,
     log: Callable[[str], None] = print,
+    world: distributed.World | None = None,
 ) -> list[dict[str, float]]:
     """Finetunes ``model`` (a pretrained perception network) on ``train`` with Algorithm 1,
     writing ``out_path`` after every epoch (resumed when it exists with the same config and
     options but for the number of epochs, which a resume may raise) and the curves beside it
-    (.png). Returns the history."""
+    (.png). Returns the history.
+
+    Under torchrun (``world``, by default the one ``distributed.setup`` joined) each process
+    takes its units (``rank::size``) of every batch of ``pairs_per_batch`` units, the batch's
+    loss is the mean of all the processes' contributions, and rank 0 sets the starting
+    threshold, validates and writes; see ``rope_learning.training.distributed``."""
     out_path = pathlib.Path(out_path)
+    world = world or distributed.current()
+    log, progress = world.log(log), progress and world.main
     if options.threads > 0:
         torch.set_num_threads(options.threads)
     torch.manual_seed(options.seed)
@@ -131,14 +142,17 @@ def finetune_perception(
         threshold = float(history[-1]["next_threshold"])
         initial_threshold = float(history[0]["initial_threshold"])
     else:
-        before = image_losses(model, train.images, options)
-        initial_threshold = float(torch.quantile(before, options.quantile))
+        initial_threshold = None
+        if world.main:
+            before = image_losses(model, train.images, options)
+            initial_threshold = float(torch.quantile(before, options.quantile))
+            log(
+                f"finetune: {len(train)} images in {len(train.units)} units; L_i before: median "
+                f"{float(before.median()):.3f}, the {options.quantile:.0%} quantile "
+                f"{initial_threshold:.3f} starts the threshold"
+            )
+        initial_threshold = world.broadcast(initial_threshold)
         threshold = initial_threshold
-        log(
-            f"finetune: {len(train)} images in {len(train.units)} units; L_i before: median "
-            f"{float(before.median()):.3f}, the {options.quantile:.0%} quantile "
-            f"{initial_threshold:.3f} starts the threshold"
-        )
     curriculum = {
         "threshold": threshold,
         "best_effective": max((h["effective"] for h in history), default=-1),
@@ -146,6 +160,7 @@ def finetune_perception(
     }
     per_batch = options.pairs_per_batch
     steps = math.ceil(len(train.units) / per_batch)
+    net = world.wrap(model, unused_parameters=bool(model_config.get("aux_head")))
 
     def train_epoch(epoch: int, generator: torch.Generator) -> dict[str, Any]:
         threshold = curriculum["threshold"]
@@ -155,35 +170,45 @@ def finetune_perception(
                 if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
                     module.eval()
         order = torch.randperm(len(train.units), generator=generator).tolist()
-        totals = {"effective": 0, "below": 0, "temporal": 0, "loss_sum": 0.0}
+        totals = {"effective": 0, "below": 0, "temporal": 0, "loss_sum": 0.0, "terms": 0}
         skipped_batches, began = 0, time.monotonic()
         bar = progress_bar(steps, f"finetune {epoch + 1}/{options.epochs}", progress)
         for step in bar:
             if options.mode == "batch_norm":
                 break
             units = [train.units[k] for k in order[step * per_batch : (step + 1) * per_batch]]
+            if len(units) < world.size:
+                break  # a last batch too small to give every process a unit
+            ops = torch.randint(8, (len(units),), generator=generator) if options.augment else None
+            units = world.part(units)
+            ops = world.part(ops) if ops is not None else None
             frames = [i for u in units for i in u]
             images = train.images[frames]
             local, first = [], 0
             for u in units:
                 local.append(tuple(range(first, first + len(u))))
                 first += len(u)
-            if options.augment:
-                ops = torch.randint(8, (len(units),), generator=generator)
+            if ops is not None:
                 dummy = torch.zeros(1, 1, 2)
                 for u, op in zip(local, ops.tolist(), strict=True):
                     if op:
                         images[list(u)] = dihedral(images[list(u)], dummy, op)[0]
-            points = model(normalize_images(images))
+            points = net(normalize_images(images))
             losses = per_image_loss(images, points, options)
             objective, counts = batch_objective(
                 losses, to_pixels(points), local, threshold, options
             )
             for key in totals:
                 totals[key] += counts[key]
-            if objective is None:
+            terms = counts["terms"]
+            all_terms = world.sum([terms])[0] if world.active else terms
+            if all_terms == 0:
                 skipped_batches += 1
                 continue
+            if objective is None:  # others contribute: take part in the gradients' average
+                objective = points.sum() * 0.0
+            elif world.active:
+                objective = objective * world.share(terms, int(all_terms))
             if not torch.isfinite(objective):
                 raise FloatingPointError(
                     f"finetuning loss is {objective.item()} at epoch {epoch + 1}"
@@ -194,6 +219,11 @@ def finetune_perception(
                 torch.nn.utils.clip_grad_norm_(model.parameters(), options.grad_clip)
             optimizer.step()
             bar.set_postfix(effective=totals["effective"], threshold=f"{threshold:.3f}")
+        if world.active:  # the epoch's counts over all the processes
+            summed = world.sum([totals[key] for key in TOTALS])
+            totals.update(
+                {key: type(totals[key])(v) for key, v in zip(TOTALS, summed, strict=True)}
+            )
         if not options.freeze_batch_norm:
             calibration = torch.randperm(len(train), generator=generator)[:1600]
             recalibrate_batch_norm(model, train.images[calibration])
@@ -217,7 +247,7 @@ def finetune_perception(
                 curriculum["stall"] = 0
         entry["next_threshold"] = curriculum["threshold"]
         entry["stall"] = curriculum["stall"]
-        if validation is not None and len(validation):
+        if world.main and validation is not None and len(validation):
             val_losses = image_losses(model, validation.images, options)
             entry["val_mean_image_loss"] = float(val_losses.mean())
             if validation.truth is not None:

@@ -28,6 +28,7 @@ Coordinates are the normalised image coordinates of the other kinds (``affine_gr
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -42,6 +43,9 @@ from rope_learning.perception.chains import (
     subsample,
 )
 from rope_learning.perception.model import cell_centres, pooled_blocks
+
+#: Sums a tensor over the data-parallel processes that share a batch (see trace_loss).
+BatchSum = Callable[[torch.Tensor], torch.Tensor]
 
 DENSE_HEADS = ("trace", "dsnt", "both")
 
@@ -170,6 +174,7 @@ class DenseNet(nn.Module):
         if passes < 1:
             raise ValueError(f"passes is {passes}, expected at least 1")
         maps = self.maps(image)
+        coarse = None if coarse is None else coarse.detach().cpu()  # the trace runs on the CPU
         prior = None
         if self.head != "trace":
             heatmaps = maps[1] if self.head == "both" else maps
@@ -288,17 +293,20 @@ def trace_targets(
     )
 
 
-def dense_loss(model: DenseNet, maps: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-    """The training loss of a dense model's maps against the true chains (B, 65, 2)."""
+def dense_loss(
+    model: DenseNet, maps: torch.Tensor, points: torch.Tensor, batch_sum: BatchSum | None = None
+) -> torch.Tensor:
+    """The training loss of a dense model's maps against the true chains (B, 65, 2).
+    ``batch_sum``: see :func:`trace_loss`."""
     config = model.config
     if model.head == "dsnt":
         return dsnt_loss(maps, points)
     if model.head == "both":
         maps, heatmaps = maps
-        return trace_loss(config, maps, points) + config["dsnt_weight"] * dsnt_loss(
+        return trace_loss(config, maps, points, batch_sum) + config["dsnt_weight"] * dsnt_loss(
             heatmaps, points
         )
-    return trace_loss(config, maps, points)
+    return trace_loss(config, maps, points, batch_sum)
 
 
 def dsnt_loss(heatmaps: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
@@ -307,19 +315,37 @@ def dsnt_loss(heatmaps: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
     return direction_agnostic_sq(soft_argmax(heatmaps), subsample_any(points, k)).mean()
 
 
-def trace_loss(config: dict[str, Any], maps: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-    """The trace maps' loss: mask and end cross-entropy, direction and place errors."""
+def trace_loss(
+    config: dict[str, Any],
+    maps: torch.Tensor,
+    points: torch.Tensor,
+    batch_sum: BatchSum | None = None,
+) -> torch.Tensor:
+    """The trace maps' loss: mask and end cross-entropy, direction and place errors.
+
+    Two of its terms are normalised over the whole batch (the rope's share of the cells weights
+    the mask's positives, and the direction error is a mean over the rope's cells). When a
+    data-parallel process holds only some rows of the batch, ``batch_sum`` sums a tensor over the
+    processes, so that these terms are the whole batch's and the loss, averaged over the
+    processes with their rows' weights, is the loss of the whole batch."""
     mask, heat, direction, place, single = trace_targets(
         points, maps.shape[-1], config["mask_radius_cells"], config["end_sigma_cells"]
     )
     mask_f = mask.to(maps.dtype)
-    share = float(mask_f.mean().clamp(1e-4, 0.5))  # of the cells on the rope
+    rope_cells = mask_f.sum()
+    if batch_sum is None:
+        share = float(mask_f.mean().clamp(1e-4, 0.5))  # of the cells on the rope
+    else:
+        rows = len(maps)
+        totals = batch_sum(torch.stack([rope_cells.detach(), rope_cells.new_tensor(rows)]))
+        share = float((totals[0] / (totals[1] * mask_f[0].numel())).clamp(1e-4, 0.5))
+        rope_cells = totals[0] / totals[1] * rows  # this process's part of the batch's cells
     mask_loss = F.binary_cross_entropy_with_logits(
         maps[:, 0], mask_f, pos_weight=torch.tensor(min(20.0, (1 - share) / share))
     )
     end_loss = F.binary_cross_entropy_with_logits(maps[:, 1], heat, pos_weight=torch.tensor(20.0))
     direction_error = ((maps[:, 2:4] - direction) ** 2).sum(1) * mask_f
-    direction_loss = direction_error.sum() / mask_f.sum().clamp_min(1.0)
+    direction_loss = direction_error.sum() / rope_cells.clamp_min(1.0)
     single_f = single.to(maps.dtype)
     predicted = torch.sigmoid(maps[:, 4])
     cells = single_f.sum((1, 2)).clamp_min(1.0)

@@ -4,6 +4,8 @@ levels from a chain near the truth."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 from torch.nn import functional as F  # noqa: N812 (torch's own spelling)
 
@@ -35,16 +37,25 @@ def dense_targets(points: torch.Tensor, height: int, width: int) -> tuple[torch.
     return inside, (2 * s - 1).abs().reshape(batch, height, width)
 
 
-def aux_loss(maps: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+def aux_loss(
+    maps: torch.Tensor,
+    points: torch.Tensor,
+    batch_sum: Callable[[torch.Tensor], torch.Tensor] | None = None,
+) -> torch.Tensor:
     """The auxiliary head's loss for its maps (B, 2, H, W) and the true chains (B, N, 2): binary
     cross-entropy of channel 0 against the rope's cells, plus the mean absolute error of
-    sigmoid(channel 1) against the folded place along the rope on those cells."""
+    sigmoid(channel 1) against the folded place along the rope on those cells (a mean over the
+    whole batch's cells: ``batch_sum`` as in dense.trace_loss)."""
     with torch.no_grad():
         inside, place = dense_targets(points, maps.shape[-2], maps.shape[-1])
     inside_f = inside.to(maps.dtype)
     mask_loss = F.binary_cross_entropy_with_logits(maps[:, 0], inside_f)
     place_error = (torch.sigmoid(maps[:, 1]) - place).abs() * inside_f
-    return mask_loss + place_error.sum() / inside_f.sum().clamp_min(1.0)
+    cells = inside_f.sum()
+    if batch_sum is not None:
+        totals = batch_sum(torch.stack([cells.detach(), cells.new_tensor(len(maps))]))
+        cells = totals[0] / totals[1] * len(maps)
+    return mask_loss + place_error.sum() / cells.clamp_min(1.0)
 
 
 POINT_LOSSES = {"squared": direction_agnostic_sq, "distance": direction_agnostic_distance}

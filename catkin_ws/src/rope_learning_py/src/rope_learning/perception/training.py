@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import math
 import pathlib
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from queue import Queue
 from typing import Any
 
 import numpy as np
@@ -30,7 +32,7 @@ from rope_learning.perception.data import (
     load_perception,
     split_by_file,
 )
-from rope_learning.perception.dense import DenseNet, dense_loss
+from rope_learning.perception.dense import BatchSum, DenseNet, dense_loss
 from rope_learning.perception.inference import (
     CHECKPOINT_KIND,
     build_perception_model,
@@ -44,8 +46,10 @@ from rope_learning.perception.model import (
     load_backbone_weights,
     normalize_images,
 )
+from rope_learning.training import distributed
 from rope_learning.training.checkpoints import load_init_weights
 from rope_learning.training.curves import curve_figure, epochs_of, plot_training_loss, save_curves
+from rope_learning.training.devices import autocast, check_amp, to_device
 from rope_learning.training.fit import FitRun, progress_bar, set_learning_rate
 from rope_learning.training.run import options_from_dict
 
@@ -83,6 +87,13 @@ class PerceptionTrainOptions:
     # Weights and batches in torch.channels_last: the same results, 1.36 times faster steps on
     # this CPU (oneDNN's convolutions); speed only, so a run may resume with the other setting.
     channels_last: bool = True
+    # Mixed precision of the forward passes: "none" or "bf16" (torch.autocast; the losses and
+    # the optimizer stay in float32).
+    amp: str = "none"
+    # Batches prepared (indexed, augmented, pinned for a GPU) by a background thread this many
+    # steps ahead: the same batches, in the same order; speed only, so a run may resume with
+    # another value. 0: in the training loop itself.
+    prefetch: int = 0
 
     @classmethod
     def from_dict(cls, values: dict[str, Any], source: str = "options") -> PerceptionTrainOptions:
@@ -115,8 +126,9 @@ def recalibrate_batch_norm(
         m.momentum = None  # a cumulative average over the batches below
     model.train()
     count = min(len(images), batch_size * batches)
-    for first in range(0, count, batch_size):
-        forward(normalize_images(images[first : first + batch_size].to(device)))
+    with distributed.local_statistics():  # every data-parallel process sees these same images
+        for first in range(0, count, batch_size):
+            forward(normalize_images(images[first : first + batch_size].to(device)))
     for m, momentum in zip(norms, momenta, strict=False):
         m.momentum = momentum
     model.train(was_training)
@@ -137,6 +149,144 @@ def plot_history(history: list[dict[str, float]], path: pathlib.Path, title: str
     save_curves(fig, ax, path, title, grid="both")
 
 
+def perception_loss(
+    model: PerceptionNet,
+    batch: torch.Tensor,
+    points: torch.Tensor,
+    start: torch.Tensor | None,
+    options: PerceptionTrainOptions,
+    batch_sum: BatchSum | None = None,
+) -> torch.Tensor:
+    """The training loss of normalised images ``batch`` against ``points`` (B, 65, 2): the dense
+    kind's own loss, or the levels' loss, with the refinement also taught from ``start`` (the
+    perturbed true chains; None: not) and the auxiliary head's loss where the options ask.
+    ``batch_sum``: for a data-parallel process's rows, as in dense.trace_loss."""
+    with autocast(batch.device, options.amp):
+        if model.kind == "dense":
+            maps = model.maps(batch)
+            maps = tuple(m.float() for m in maps) if isinstance(maps, tuple) else maps.float()
+            return dense_loss(model, maps, points, batch_sum)
+        features, pooled = model.backbone(batch)
+        loss = levels_loss(
+            [level.float() for level in model.levels_from_features(features, pooled)],
+            points,
+            options.coarse_loss_weight,
+            options.point_loss,
+        )
+        if start is not None:
+            taught = model.levels_from_features(features, pooled, start)[1:]
+            loss = loss + options.refine_teacher_weight * levels_loss(
+                [level.float() for level in taught], points, point_loss=options.point_loss
+            )
+        if options.aux_weight > 0:
+            loss = loss + options.aux_weight * aux_loss(
+                model.aux_head(features[2]).float(), points, batch_sum
+            )
+    return loss
+
+
+@dataclass
+class PreparedBatch:
+    """A batch ready for the device: this process's rows of the augmented global batch."""
+
+    images: torch.Tensor  # uint8 (b, H, W, 3)
+    points: torch.Tensor  # (b, 65, 2)
+    start: torch.Tensor | None  # the teacher's perturbed coarse chains, or None
+    count: int  # rows of the global batch
+
+
+def prepare_batch(
+    images: torch.Tensor,
+    points: torch.Tensor,
+    options: PerceptionTrainOptions,
+    generator: torch.Generator,
+    workspace_m: float,
+    kind: str,
+    world: distributed.World,
+    pin: bool = False,
+) -> PreparedBatch:
+    """The CPU half of a training step, every draw of ``generator`` in it: the augmentations and
+    the teacher's chains drawn for the whole global batch, then this process's rows (in pinned
+    memory with ``pin``, for a copy to the GPU that overlaps the step before it)."""
+    if options.augment:
+        images, points = augment_batch(images, points, generator)
+    if options.appearance:
+        images = appearance_batch(images, generator, options.appearance_scene)
+    start = None
+    if options.refine_teacher_sigma_m > 0 and kind == "coarse_to_fine":
+        sigma = options.refine_teacher_sigma_m * 2.0 / workspace_m  # normalised units
+        start = perturbed_coarse(points, sigma, generator)
+    count = len(images)
+    if world.active:
+        rows = world.rows(count)
+        images, points = images[rows], points[rows]
+        start = start[rows] if start is not None else None
+    if pin:
+        images, points = images.pin_memory(), points.pin_memory()
+        start = start.pin_memory() if start is not None else None
+    return PreparedBatch(images, points, start, count)
+
+
+def prefetched(batches: Iterator[Any], depth: int) -> Iterator[Any]:
+    """``batches`` made by a background thread up to ``depth`` ahead of the one in use (torch's
+    operations release the GIL, so the augmentation overlaps the step); in the same order, so the
+    one generator they draw from gives the same batches; an error in the thread is raised here."""
+    if depth <= 0:
+        yield from batches
+        return
+    queue: Queue = Queue(maxsize=depth)
+    done = object()
+
+    def fill() -> None:
+        try:
+            for batch in batches:
+                queue.put(batch)
+            queue.put(done)
+        except BaseException as error:  # handed to the consumer
+            queue.put(error)
+
+    worker = threading.Thread(target=fill, name="prefetch", daemon=True)
+    worker.start()
+    while True:
+        item = queue.get()
+        if item is done:
+            break
+        if isinstance(item, BaseException):
+            raise item
+        yield item
+    worker.join()
+
+
+def run_step(
+    model: PerceptionNet,
+    optimizer: torch.optim.Optimizer,
+    parameters: list[torch.nn.Parameter],
+    batch: PreparedBatch,
+    options: PerceptionTrainOptions,
+    step_module: torch.nn.Module | None = None,
+    world: distributed.World | None = None,
+) -> float:
+    """The device half of a training step: the loss of a prepared batch and the optimizer step;
+    returns the loss of this process's rows (not finite: no step taken)."""
+    world = world or distributed.World()
+    dev = next(model.parameters()).device
+    if batch.start is not None:
+        images, points, start = to_device(dev, batch.images, batch.points, batch.start)
+    else:
+        (images, points), start = to_device(dev, batch.images, batch.points), None
+    normalised = normalize_images(images)
+    if options.channels_last:
+        normalised = normalised.contiguous(memory_format=torch.channels_last)
+    if step_module is None:
+        loss = perception_loss(model, normalised, points, start, options)
+    else:
+        loss = step_module(
+            normalised, points, start, options, world.tensor_sum if world.active else None
+        )
+    weight = world.share(len(images), batch.count) if world.active else None
+    return _optimizer_step(loss, optimizer, parameters, options, weight)
+
+
 def training_step(
     model: PerceptionNet,
     optimizer: torch.optim.Optimizer,
@@ -146,39 +296,18 @@ def training_step(
     options: PerceptionTrainOptions,
     generator: torch.Generator,
     workspace_m: float,
+    step_module: torch.nn.Module | None = None,
+    world: distributed.World | None = None,
 ) -> float:
     """One optimizer step on a batch (uint8 images (B, H, W, 3), points (B, 65, 2)) with the
-    options' augmentations and losses; returns the loss (not finite: no step taken)."""
-    dev = next(model.parameters()).device
-    if options.augment:
-        images, points = augment_batch(images, points, generator)
-    if options.appearance:
-        images = appearance_batch(images, generator, options.appearance_scene)
-    batch = normalize_images(images.to(dev))
-    if options.channels_last:
-        batch = batch.contiguous(memory_format=torch.channels_last)
-    points = points.to(dev)
-    if model.kind == "dense":
-        return _optimizer_step(
-            dense_loss(model, model.maps(batch), points), optimizer, parameters, options
-        )
-    features, pooled = model.backbone(batch)
-    loss = levels_loss(
-        model.levels_from_features(features, pooled),
-        points,
-        options.coarse_loss_weight,
-        options.point_loss,
-    )
-    if options.refine_teacher_sigma_m > 0 and model.kind == "coarse_to_fine":
-        sigma = options.refine_teacher_sigma_m * 2.0 / workspace_m  # normalised units
-        start = perturbed_coarse(points.cpu(), sigma, generator).to(dev)
-        taught = model.levels_from_features(features, pooled, start)[1:]
-        loss = loss + options.refine_teacher_weight * levels_loss(
-            taught, points, point_loss=options.point_loss
-        )
-    if options.aux_weight > 0:
-        loss = loss + options.aux_weight * aux_loss(model.aux_head(features[2]), points)
-    return _optimizer_step(loss, optimizer, parameters, options)
+    options' augmentations and losses; returns the loss (not finite: no step taken).
+
+    Under several processes (``world``) the batch is the global one: the augmentations are drawn
+    for all of it, this process trains on its rows through ``step_module`` (the model's
+    ``perception_loss`` in DistributedDataParallel), and the returned loss is its rows' mean."""
+    world = world or distributed.World()
+    batch = prepare_batch(images, points, options, generator, workspace_m, model.kind, world)
+    return run_step(model, optimizer, parameters, batch, options, step_module, world)
 
 
 def _optimizer_step(
@@ -186,11 +315,12 @@ def _optimizer_step(
     optimizer: torch.optim.Optimizer,
     parameters: list[torch.nn.Parameter],
     options: PerceptionTrainOptions,
+    weight: float | None = None,
 ) -> float:
     if not torch.isfinite(loss):
         return float(loss.item())
     optimizer.zero_grad(set_to_none=True)
-    loss.backward()
+    (loss if weight is None else loss * weight).backward()
     if options.grad_clip > 0:
         torch.nn.utils.clip_grad_norm_(parameters, options.grad_clip)
     optimizer.step()
@@ -209,14 +339,22 @@ def train_perception(
     backbone_weights: str | None = None,
     init_checkpoint: str | None = None,
     extra_data: list[str] | None = None,
+    world: distributed.World | None = None,
 ) -> dict[str, Any]:
     """Trains a model, writing ``out_path`` (rewritten every epoch) and its curves (.png).
     ``extra_data``: more perception files whose images all train (validation stays on
     ``data_path``'s last shards), for example real-domain renders beside the plain ones.
 
     A checkpoint at ``out_path`` of the same config and options is resumed after its last epoch;
-    one of another config or options is an error."""
+    one of another config or options is an error.
+
+    Under torchrun (``world``, by default the one ``distributed.setup`` joined) each process
+    trains on its rows of every global batch, the batch norms normalise over the whole batch, and
+    rank 0 validates and writes; see ``rope_learning.training.distributed``."""
     out_path = pathlib.Path(out_path)
+    world = world or distributed.current()
+    log, progress = world.log(log), progress and world.main
+    check_amp(options.amp, device)
     if options.point_loss not in POINT_LOSSES:
         raise ValueError(
             f"training option point_loss is {options.point_loss!r}, expected one of "
@@ -270,7 +408,11 @@ def train_perception(
         optimizer,
         log,
         resume=resume,
-        ignore=frozenset({"channels_last"}),
+        ignore=frozenset({"channels_last", "prefetch"}),
+    )
+    step_module = world.wrap(
+        distributed.LossModule(model, perception_loss),
+        unused_parameters=bool(model_config.get("aux_head")) and options.aux_weight == 0,
     )
     steps_per_epoch = math.ceil(len(train) / options.batch_size)
     total_steps = steps_per_epoch * options.epochs
@@ -284,24 +426,32 @@ def train_perception(
 
     def train_epoch(epoch: int, generator: torch.Generator) -> dict[str, Any]:
         order = torch.randperm(len(train), generator=generator)
-        losses, began = [], time.monotonic()
+        losses, sizes, began = [], [], time.monotonic()
         bar = progress_bar(steps_per_epoch, f"epoch {epoch + 1}/{options.epochs}", progress)
-        for step in bar:
+
+        def batches() -> Iterator[PreparedBatch]:
+            for step in range(steps_per_epoch):
+                chosen = order[step * options.batch_size : (step + 1) * options.batch_size]
+                if len(chosen) < world.size:
+                    return  # a last batch too small to give every process an image
+                yield prepare_batch(
+                    train.images[chosen],
+                    train.points[chosen],
+                    options,
+                    generator,
+                    workspace,
+                    model.kind,
+                    world,
+                    pin=dev.type == "cuda",
+                )
+
+        for step, batch in zip(bar, prefetched(batches(), options.prefetch), strict=False):
             set_learning_rate(optimizer, options, (epoch * steps_per_epoch + step) / total_steps)
-            chosen = order[step * options.batch_size : (step + 1) * options.batch_size]
-            loss = training_step(
-                model,
-                optimizer,
-                parameters,
-                train.images[chosen],
-                train.points[chosen],
-                options,
-                generator,
-                workspace,
-            )
+            loss = run_step(model, optimizer, parameters, batch, options, step_module, world)
             if not math.isfinite(loss):
                 raise FloatingPointError(f"training loss is {loss} at epoch {epoch + 1}")
             losses.append(loss)
+            sizes.append(batch.count)
             if step % 20 == 0:
                 bar.set_postfix(loss=f"{np.mean(losses[-20:]):.5f}")
         calibration = train.images[order[: 50 * options.batch_size]]
@@ -311,11 +461,16 @@ def train_perception(
             # (0.29 m RMS on real-domain frames, 0.16 m with their own statistics).
             calibration = appearance_batch(calibration, generator, options.appearance_scene)
         recalibrate_batch_norm(model, calibration)
+        if world.active:  # each step's loss over its whole batch, from the processes' parts
+            parts = [loss * len(world.rows(size)) for loss, size in zip(losses, sizes, strict=True)]
+            losses = [total / size for total, size in zip(world.sum(parts), sizes, strict=True)]
+        metrics = {"train_loss": float(np.mean(losses)), "epoch_s": time.monotonic() - began}
+        if not world.main:
+            return metrics
         val_metrics = perception_metrics(predict(model, val.images), val.points, workspace)
         train_metrics = perception_metrics(predict(model, probe.images), probe.points, workspace)
         return {
-            "train_loss": float(np.mean(losses)),
-            "epoch_s": time.monotonic() - began,
+            **metrics,
             "val_rms_m": val_metrics["rms_m"],
             "val_mean_dev_m": val_metrics["mean_dev_m"],
             "val_max_dev_m": val_metrics["max_dev_m"],

@@ -22,8 +22,9 @@ from typing import Any
 import torch
 import yaml
 
+from rope_learning.training import distributed
 from rope_learning.training.checkpoints import CheckpointError
-from rope_learning.training.run_info import run_record
+from rope_learning.training.run_info import pick_device, run_record
 
 #: What a training or evaluation tool reports as a runtime error (exit status 1).
 RUNTIME_ERRORS: tuple[type[BaseException], ...] = (
@@ -161,10 +162,42 @@ def report(args: argparse.Namespace, summary: dict[str, Any], text: str) -> None
     print(json.dumps(summary) if args.json else text)
 
 
+def add_device_argument(parser: argparse.ArgumentParser, default: str = "cpu") -> None:
+    """``--device`` of an evaluation tool: where the network runs."""
+    parser.add_argument(
+        "--device", default=default, help=f"cpu, cuda[:N] or auto (default {default})"
+    )
+
+
+def device(args: argparse.Namespace, parser: argparse.ArgumentParser) -> str:
+    """``--device`` checked: exit status 2 naming it when torch cannot use it."""
+    try:
+        return pick_device(args.device)
+    except ValueError as error:
+        parser.error(f"--device: {error}")
+    raise AssertionError("unreachable")  # parser.error exits
+
+
+def training_device(name: str) -> str:
+    """This process's device for ``--device NAME`` (auto, cpu, cuda[:N]): under torchrun it
+    joins the process group first (``distributed.setup``), and each process takes its own GPU."""
+    return distributed.setup(pick_device(name))[1]
+
+
+def is_main_process() -> bool:
+    """Whether this process writes cards and prints the summary (rank 0, or no torchrun)."""
+    return distributed.current().main
+
+
 def run_tool(name: str, body: Callable[[], int], errors=RUNTIME_ERRORS) -> int:
-    """``body()``'s exit status, or 1 with ``name: message`` on stderr for a runtime error."""
+    """``body()``'s exit status, or 1 with ``name: message`` on stderr for a runtime error; a
+    process group ``body`` joined is left at the end."""
     try:
         return body()
     except errors as error:
-        print(f"{name}: {error}", file=sys.stderr)
+        rank = distributed.current()
+        where = f" (rank {rank.rank} of {rank.size})" if rank.active else ""
+        print(f"{name}{where}: {error}", file=sys.stderr)
         return 1
+    finally:
+        distributed.teardown()

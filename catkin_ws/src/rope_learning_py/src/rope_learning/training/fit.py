@@ -19,7 +19,9 @@ from typing import Any
 import torch
 from tqdm import tqdm
 
+from rope_learning.training import distributed
 from rope_learning.training.checkpoints import save_checkpoint
+from rope_learning.training.distributed import World
 from rope_learning.training.run import cosine_learning_rate, resume_run
 
 Metrics = dict[str, Any]
@@ -48,7 +50,9 @@ def progress_bar(steps: int, label: str, show: bool, mininterval: float = 5.0) -
 class FitRun:
     """One training run writing ``out_path`` for ``options.epochs`` epochs: ``history`` and
     ``start_epoch`` say where a resumed run left off (before ``fit``), so that a tool can restore
-    its own state from the history."""
+    its own state from the history. Under several processes (``world``, by default
+    :func:`distributed.current`) every rank resumes from the checkpoint and runs the epochs; rank 0
+    alone logs them and writes the checkpoint and the curves."""
 
     def __init__(
         self,
@@ -61,7 +65,9 @@ class FitRun:
         log: Callable[[str], None] = print,
         resume: bool = True,
         ignore: frozenset[str] = frozenset(),
+        world: World | None = None,
     ) -> None:
+        self.world = world or distributed.current()
         self.out_path = pathlib.Path(out_path)
         self.kind = kind
         self.model_config = model_config
@@ -69,7 +75,7 @@ class FitRun:
         self.model = model
         self.optimizer = optimizer
         self.total_epochs = int(options.epochs)
-        self.log = log
+        self.log = self.world.log(log)
         self.history, self.start_epoch = resume_run(
             self.out_path,
             kind,
@@ -78,7 +84,7 @@ class FitRun:
             model,
             optimizer,
             self.total_epochs,
-            log,
+            self.log,
             resume=resume,
             ignore=ignore,
         )
@@ -97,6 +103,8 @@ class FitRun:
             generator = epoch_generator(self.options.seed, epoch)
             metrics = {"epoch": epoch + 1, **train_epoch(epoch, generator)}
             self.history.append(metrics)
+            if not self.world.main:
+                continue  # rank 0 alone logs and writes the run's files
             self.log(describe(metrics))
             save_checkpoint(
                 self.out_path,
