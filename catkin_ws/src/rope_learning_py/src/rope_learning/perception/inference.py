@@ -51,8 +51,10 @@ def build_perception_model(config: dict[str, Any]) -> PerceptionNet | DenseNet:
     return DenseNet(config) if config["kind"] == "dense" else PerceptionNet(config)
 
 
-def load_perception_model(path: str | pathlib.Path) -> tuple[PerceptionNet, dict[str, Any]]:
-    """The model of a checkpoint in eval mode, and the checkpoint dict."""
+def load_perception_model(
+    path: str | pathlib.Path, device: str | torch.device = "cpu"
+) -> tuple[PerceptionNet, dict[str, Any]]:
+    """The model of a checkpoint in eval mode on ``device``, and the checkpoint dict."""
     payload = read_checkpoint(path, CHECKPOINT_KIND)
     try:
         model = build_perception_model(payload["config"])
@@ -64,7 +66,7 @@ def load_perception_model(path: str | pathlib.Path) -> tuple[PerceptionNet, dict
     if isinstance(model, DenseNet):
         # oneDNN's convolutions in this layout: 1.35 times faster at batch 1 on one core.
         model = model.to(memory_format=torch.channels_last)
-    return model.eval(), payload
+    return model.to(device).eval(), payload
 
 
 SYMMETRIES = (1, 8)
