@@ -4,6 +4,7 @@
   tooling. A test module opts in with ``pytestmark = pytest.mark.unit`` (a single test with the
   decorator). ``.venv/bin/python -m pytest -m unit tests catkin_ws/src/*/test`` runs them in
   seconds on a machine where only scripts/setup's Python step ran.
+- ``cuda``: needs a GPU (scripts/gpu_check runs them); skipped where torch sees none.
 - ``integration``: everything else (real nodes, rostest helpers, the tools through rosrun, the
   generated messages); marked so here.
 
@@ -38,6 +39,14 @@ def pytest_ignore_collect(collection_path, config):
 
 
 def pytest_collection_modifyitems(items):
+    cuda = None
     for item in items:
         if item.get_closest_marker("unit") is None:
             item.add_marker(pytest.mark.integration)
+        if item.get_closest_marker("cuda") is not None:
+            if cuda is None:
+                import torch  # noqa: PLC0415 (only where a suite has CUDA tests)
+
+                cuda = torch.cuda.is_available()
+            if not cuda:
+                item.add_marker(pytest.mark.skip(reason="needs a CUDA GPU; torch sees none"))
