@@ -289,6 +289,35 @@ def test_experiment_report_keeps_a_record_per_trial_that_outlives_the_bags(tmp_p
     assert experiment.report(tmp_path) == first
 
 
+def test_experiment_parts_merge_into_the_report_of_one_folder(tmp_path, capsys):
+    """Pairs split over two folders (two jobs) and merged report what one folder of all the
+    trials reports; a part that disagrees on a record is refused, naming both files."""
+    from rope_bringup import experiment  # noqa: PLC0415
+
+    trials = {0: [0.05, 0.02], 1: [0.04, 0.01], 2: [0.06, 0.03]}
+    whole, parts = tmp_path / "whole", [tmp_path / "a", tmp_path / "b"]
+    for pair, offsets in trials.items():
+        for folder in (whole, parts[0] if pair < 2 else parts[1]):
+            experiment.choose_pair(folder, pair, 100, 0.3)
+            bag = experiment.bag_path(folder, "mppi", pair)
+            bag.parent.mkdir(parents=True, exist_ok=True)
+            write_trial(str(bag), offsets)
+            bag.with_suffix(".done").write_text("{}\n")
+            experiment.report(folder)  # writes the trial's record, as run does after a trial
+    merged = experiment.merge(tmp_path / "merged", parts)
+    assert merged == experiment.report(whole) and merged["mppi"]["trials"] == 3
+    assert (tmp_path / "merged" / "results.md").read_text() == (whole / "results.md").read_text()
+    record = experiment.curve_path(parts[1], "mppi", 2)
+    record.write_text(record.read_text().replace('"commit": null', '"commit": "other"'))
+    with pytest.raises(ValueError, match="mppi_pair002.json and .* differ"):
+        experiment.merge(tmp_path / "merged", parts)
+    assert experiment.main(["merge", "--out", str(tmp_path / "m2"), str(tmp_path / "none")]) == 1
+    assert "has no pairs/ folder" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        experiment.main(["run", "--pairs", "4", "--pairs-from", "4"])
+    assert "--pairs-from 4 and --pairs-to 4" in capsys.readouterr().err
+
+
 def test_a_service_call_that_never_answers_is_bounded():
     from rope_bringup.trial_runner import call_within
 

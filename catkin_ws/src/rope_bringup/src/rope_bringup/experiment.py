@@ -5,7 +5,15 @@ then L(t) per method as CSV, plot and a table.
     scripts/experiment_manipulation [--pairs N] [--steps T] [--methods mppi,random_shooting,greedy]
                                     [--layout clear|bspline] [--first-seed S] [--goal-radius-m R]
                                     [--goal-tolerance-m M] [--out DIR]
+                                    [--pairs-from A] [--pairs-to B]
     python -m rope_bringup.experiment report --out DIR      (tables and plots from what is there)
+    python -m rope_bringup.experiment merge --out DIR PART_DIR...   (parts' records, one report)
+
+Independent jobs: ``--pairs-from A --pairs-to B`` runs only the pairs A .. B-1 (default: all of
+``--pairs``). A pair's seeds depend on its index alone, so the parts of a split experiment (on
+other machines, or side by side with their own ROS_MASTER_URI) hold the trials one run would
+have; ``merge`` copies their pairs/ and trials/ records into DIR (refusing two different records
+of the same trial or pair) and writes the report of all of them.
 
 Pairs, for each pair i seeds s tried in turn from S + 1000 i:
 
@@ -201,6 +209,37 @@ def choose_pair(
     )
 
 
+def pair_range(args: argparse.Namespace) -> range:
+    """The pairs this job runs: ``--pairs-from`` .. ``--pairs-to`` (default 0 .. ``--pairs``)."""
+    last = args.pairs if args.pairs_to is None else args.pairs_to
+    return range(args.pairs_from, last)
+
+
+def merge(out: pathlib.Path, parts: list[pathlib.Path]) -> dict:
+    """Copies the pairs/ and trials/ records of every folder in ``parts`` into ``out`` and
+    reports them all. A file that two folders (or ``out`` and a part) hold with different
+    contents is refused, naming both: the parts of one experiment never disagree on a pair."""
+    copied = 0
+    for part in parts:
+        if not (part / "pairs").is_dir():
+            raise ValueError(f"merge: {part} has no pairs/ folder: not an experiment folder")
+        for sub in ("pairs", "trials"):
+            for source in sorted((part / sub).glob("*.json")):
+                target = out / sub / source.name
+                text = source.read_text()
+                if target.exists():
+                    if target.read_text() != text:
+                        raise ValueError(
+                            f"merge: {source} and {target} differ: parts of different experiments?"
+                        )
+                    continue
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_text(text)
+                copied += 1
+    print(f"experiment: merged {copied} record(s) from {len(parts)} folder(s)", file=sys.stderr)
+    return report(out)
+
+
 def run_all(args: argparse.Namespace) -> int:
     out = pathlib.Path(args.out)
     (out / "bags").mkdir(parents=True, exist_ok=True)
@@ -210,13 +249,9 @@ def run_all(args: argparse.Namespace) -> int:
         print(f"experiment: --methods has {unknown}, expected some of {METHODS}", file=sys.stderr)
         return 2
     finished = {m: set(finished_pairs(out, m)) for m in methods}
-    todo = [
-        (pair, method)
-        for pair in range(args.pairs)
-        for method in methods
-        if pair not in finished[method]
-    ]
-    done = args.pairs * len(methods) - len(todo)
+    pairs = pair_range(args)
+    todo = [(pair, method) for pair in pairs for method in methods if pair not in finished[method]]
+    done = len(pairs) * len(methods) - len(todo)
     print(f"experiment: {done} trials recorded already, {len(todo)} to run", file=sys.stderr)
     started = time.monotonic()
     commit = _commit()
@@ -231,7 +266,7 @@ def run_all(args: argparse.Namespace) -> int:
         elapsed = time.monotonic() - started
         eta = "" if n == 0 else f", about {elapsed / n * (len(todo) - n) / 60:.0f} min left"
         print(
-            f"experiment: trial {done + n + 1}/{args.pairs * len(methods)}: pair {pair} "
+            f"experiment: trial {done + n + 1}/{len(pairs) * len(methods)}: pair {pair} "
             f"({method}){eta}",
             file=sys.stderr,
             flush=True,
@@ -319,8 +354,11 @@ def report(out: pathlib.Path) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="experiment_manipulation", description=__doc__)
-    parser.add_argument("command", nargs="?", default="run", choices=["run", "report"])
+    parser.add_argument("command", nargs="?", default="run", choices=["run", "report", "merge"])
+    parser.add_argument("parts", nargs="*", help="merge: the experiment folders to merge")
     parser.add_argument("--pairs", type=int, default=20)
+    parser.add_argument("--pairs-from", type=int, default=0, help="first pair of this job")
+    parser.add_argument("--pairs-to", type=int, help="one past the last pair (default --pairs)")
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--methods", default=",".join(METHODS))
     parser.add_argument("--layout", choices=LAYOUTS, default="clear")
@@ -339,7 +377,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--trial-timeout", type=float, default=3600.0, help="wall seconds")
     parser.add_argument("--out", default="runs/experiment_manipulation")
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)
     if args.pairs < 1 or args.steps < 1:
         print("experiment: --pairs and --steps must be >= 1", file=sys.stderr)
         return 2
@@ -354,6 +392,23 @@ def main(argv: list[str] | None = None) -> int:
             f"experiment: --goal-radius-m is {args.goal_radius_m}, expected 0 .. 1", file=sys.stderr
         )
         return 2
+    if args.command != "merge" and args.parts:
+        parser.error(f"folders {args.parts} are for merge only")
+    if args.command == "merge":
+        if not args.parts:
+            parser.error("merge needs the experiment folders to merge")
+        try:
+            results = merge(pathlib.Path(args.out), [pathlib.Path(p) for p in args.parts])
+        except ValueError as error:
+            print(f"experiment: {error}", file=sys.stderr)
+            return 1
+        print(json.dumps(results))
+        return 0 if results else 1
+    last = args.pairs if args.pairs_to is None else args.pairs_to
+    if not 0 <= args.pairs_from < last:
+        parser.error(
+            f"--pairs-from {args.pairs_from} and --pairs-to {last}: expected 0 <= from < to"
+        )
     if args.command == "report":
         results = report(pathlib.Path(args.out))
         print(json.dumps(results))
