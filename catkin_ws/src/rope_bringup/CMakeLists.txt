@@ -12,6 +12,7 @@ catkin_package()
 install(DIRECTORY config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 install(PROGRAMS scripts/start_stack scripts/set_goal scripts/run_trial scripts/analyze_trials
   scripts/demo scripts/experiment_manipulation scripts/bench_planning scripts/soak
+  scripts/finetune_ablation
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 catkin_install_python(PROGRAMS scripts/bench_refine scripts/results_tables DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 

@@ -26,25 +26,14 @@ ft() {  # name, extra finetune_perception arguments
     --out "$runs/$name" --threads 1 --quiet "$@" > "$runs/$name.log" 2>&1
 }
 seq=(--sequences data/finetune/real_sequences_train.h5 --limit-sequences 30 --validation data/finetune/real_sequences_val.h5)
-# The ablation from $pre into $runs: batch norm alone, then the finetuning variants in two lanes
-# side by side, then one evaluation of every model on the test sequences. Arguments, optional: one
-# more variant, LABEL FILE ARGS... (finetuned into $runs/FILE/, shown as LABEL).
+# The ablation from $pre into $runs (rope_bringup's finetune_ablation: every variant an independent
+# job, two side by side, then one evaluation of every model on the test sequences). Arguments,
+# optional: one more variant, LABEL FILE ARGS... (finetuned into $runs/FILE/, shown as LABEL).
 ablation() {
-  local extra=("$@")
-  ft batch_norm "${seq[@]}" --mode batch_norm --epochs 1
-  lane_a() {
-    ft curriculum_temporal "${seq[@]}"; ft image_loss "${seq[@]}" --mode image_loss; ft temporal_q20 "${seq[@]}" --quantile 0.20
-    if [ ${#extra[@]} -gt 0 ]; then ft "${extra[1]}" "${seq[@]}" "${extra[@]:2}"; fi
-  }
-  lane_b() { ft curriculum "${seq[@]}" --mode curriculum; ft temporal_q05 "${seq[@]}" --quantile 0.05; ft temporal_q40 "${seq[@]}" --quantile 0.40; }
-  lane_a & lane_b & wait
-  local models=(--model "pretrained=$pre")
-  for v in batch_norm image_loss curriculum curriculum_temporal q05:temporal_q05 q20:temporal_q20 q40:temporal_q40; do
-    models+=(--model "${v%%:*}=$runs/${v#*:}/checkpoint.pt")
-  done
-  if [ ${#extra[@]} -gt 0 ]; then models+=(--model "${extra[0]}=$runs/${extra[1]}/checkpoint.pt"); fi
-  rosrun rope_learning_py eval_finetune --data data/finetune/real_sequences_test.h5 --out "$runs/eval" \
-    "${models[@]}" --json | tee "$runs/eval.json"
+  if [ $# -gt 0 ]; then
+    rosrun rope_bringup finetune_ablation --pretrained "$pre" --runs "$runs" --variant "$2" --label "$1" -- "${@:3}"
+  fi
+  rosrun rope_bringup finetune_ablation --pretrained "$pre" --runs "$runs" --all --jobs 2
 }
 ablation
 # Photos: finetuned on four of every five, evaluated on the fifth; beside it, the shipped model:
