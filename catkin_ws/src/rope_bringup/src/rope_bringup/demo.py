@@ -24,10 +24,11 @@ import rospy
 from cv_bridge import CvBridge
 from sensor_msgs.msg import Image
 
-from rope_bringup import goals, trial_analysis, trial_runner
+from rope_bringup import goals, trial_runner
 from rope_common import overlays
 from rope_common.conversions import numpy_to_rope_state, rope_state_to_numpy
 from rope_common.metrics import deviation
+from rope_common.time_series import nearest_in_time
 from rope_common.topdown_camera import TopDownCamera
 from rope_msgs.srv import ResetRope
 
@@ -87,7 +88,7 @@ def contact_sheet(
         raise RuntimeError(f"{bag_path} has no top-down images")
 
     def estimate_at(t: float):
-        return trial_analysis.nearest_in_time(estimates, t)
+        return nearest_in_time(estimates, t)
 
     # The start: the first image from the observation the first plan used or later (the bag's
     # first images can predate the reset, still in the rectifier's queue).

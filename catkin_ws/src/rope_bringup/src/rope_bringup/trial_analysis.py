@@ -19,6 +19,7 @@ import numpy as np
 
 from rope_common.conversions import rope_state_to_numpy
 from rope_common.metrics import deviation
+from rope_common.time_series import nearest_in_time
 
 TOPICS = {
     "/camera/image_topdown": ("sensor_msgs.msg", "Image"),
@@ -64,14 +65,6 @@ class TrialCurve:
             return math.nan
         index = int(np.searchsorted(self.steps, t, side="right")) - 1
         return self.true_m[max(index, 0)]
-
-
-def nearest_in_time(series: list[tuple[float, np.ndarray]], t: float) -> np.ndarray | None:
-    """The value of the (stamp, value) pair whose stamp is nearest ``t``; None when empty."""
-    if not series:
-        return None
-    stamps = np.array([s for s, _ in series])
-    return series[int(np.argmin(np.abs(stamps - t)))][1]
 
 
 def reindex_bag(path: str) -> None:

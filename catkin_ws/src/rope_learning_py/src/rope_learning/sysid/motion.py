@@ -12,8 +12,10 @@ import h5py
 import numpy as np
 
 from rope_common.dataset_files import check_action_nodes, check_dataset_file, check_states
+from rope_common.time_series import nearest_in_time
 
 POINTS = 65
+WITHIN_S = 0.5  # a state belongs to an action's observation when stamped this near it
 
 
 class MotionError(ValueError):
@@ -174,8 +176,8 @@ def from_bags(paths: list[str], states: str = "true", chunk: int = 10) -> Motion
                 source["skipped"] += 1  # failed (0 executed) or several actions per plan
                 sequences.extend(_cut(run, chunk))
                 continue
-            before = _nearest(series[states], stamp)
-            after = _nearest(series[states], next_stamp)
+            before = nearest_in_time(series[states], stamp, WITHIN_S)
+            after = nearest_in_time(series[states], next_stamp, WITHIN_S)
             if before is None or after is None:
                 source["skipped"] += 1
                 sequences.extend(_cut(run, chunk))
@@ -183,7 +185,7 @@ def from_bags(paths: list[str], states: str = "true", chunk: int = 10) -> Motion
             action = plan.actions[0]
             node = int(action.grasp_node)
             if states == "true":
-                estimate = _nearest(series["estimated"], stamp)
+                estimate = nearest_in_time(series["estimated"], stamp, WITHIN_S)
                 if estimate is not None:
                     node = int(np.argmin(np.linalg.norm(before - estimate[node], axis=1)))
             delta = np.array([action.displacement_x_m, action.displacement_y_m])
@@ -218,14 +220,6 @@ def _cut(run: list, chunk: int) -> list[MotionSequence]:
         )
     run.clear()
     return sequences
-
-
-def _nearest(series: list[tuple[float, np.ndarray]], t: float, within_s: float = 0.5):
-    if not series:
-        return None
-    stamps = np.array([s for s, _ in series])
-    i = int(np.argmin(np.abs(stamps - t)))
-    return series[i][1] if abs(stamps[i] - t) <= within_s else None
 
 
 def with_smooth_noise(motion: Motion, sigma_m: float, seed: int) -> Motion:
