@@ -65,21 +65,6 @@ DYNAMICS = (
     "--quiet",
 )
 
-NO_BATCH_NORM = """
-model:
-  kind: coarse_to_fine
-  preset: cpu
-  widths: [4, 4, 8, 8, 8]
-  coarse_hidden: [32]
-  refine_hidden: [16]
-  batch_norm: false
-training:
-  batch_size: 8
-  learning_rate: 0.001
-  validation_shards: 1
-  refine_teacher_sigma_m: 0.03
-"""
-
 
 @pytest.fixture(scope="module")
 def dynamics_data(tmp_path_factory, make_dataset):
@@ -88,11 +73,12 @@ def dynamics_data(tmp_path_factory, make_dataset):
 
 
 @pytest.fixture(scope="module")
-def plain_net(tmp_path_factory, perception_data):
-    """A tiny coarse-to-fine network without batch norm, and its config."""
+def plain_net(tmp_path_factory, perception_data, tiny_config):
+    """A tiny coarse-to-fine network without batch norm (conftest's tiny one otherwise), and its
+    config."""
     folder = tmp_path_factory.mktemp("ddp_perception")
     config = folder / "no_batch_norm.yaml"
-    config.write_text(NO_BATCH_NORM)
+    config.write_text(tiny_config.replace("model:\n", "model:\n  batch_norm: false\n", 1))
     run(
         tool(
             "train_perception",
