@@ -60,6 +60,33 @@ def test_refines_a_few_points_into_65_on_the_rope(tmp_path):
     assert after < 1.5 and after < 0.5 * before, (before, after)  # onto the 5 px wide tube
 
 
+def test_init_points_on_the_command_line_give_the_init_files_result(tmp_path):
+    """--init-points "X,Y X,Y ..." is the start of an --init file without the file; the result
+    says its final loss; malformed points exit 2 naming the part."""
+    make_case(tmp_path)
+    init = json.loads((tmp_path / "init.json").read_text())["points_px"]
+    text = " ".join(f"{x:.6f},{y:.6f}" for x, y in init)
+    (tmp_path / "init6.json").write_text(
+        json.dumps({"points_px": [[float(f"{x:.6f}"), float(f"{y:.6f}")] for x, y in init]})
+    )
+    common = ["--image", tmp_path / "rope.png"]
+    by_file = run(*common, "--init", tmp_path / "init6.json", "--out", tmp_path / "a.json")
+    inline = run(*common, "--init-points", text, "--out", tmp_path / "b.json")
+    assert by_file.returncode == 0 and inline.returncode == 0, by_file.stderr + inline.stderr
+    a, b = (json.loads((tmp_path / n).read_text()) for n in ("a.json", "b.json"))
+    assert a["points_px"] == b["points_px"] and a["final_loss"] == b["final_loss"]
+    assert b["final_loss"] == b["loss"][-1]
+    for bad, message in [
+        ("10,20", "has 1 point(s)"),
+        ("10,20 30", "'30' is not X,Y"),
+        ("10,20 3x,4", "'3x,4' is not X,Y"),
+        ("10,20 nan,4", "'nan,4' is not X,Y"),
+        ("10,20 1,2,3", "'1,2,3' is not X,Y"),
+    ]:
+        done = run(*common, "--init-points", bad, "--out", tmp_path / "c.json")
+        assert done.returncode == 2 and message in done.stderr, (bad, done.stderr)
+
+
 def test_bad_input_exits_non_zero_with_the_reason(tmp_path):
     make_case(tmp_path)
     (tmp_path / "one.json").write_text(json.dumps({"points_px": [[1, 2]]}))

@@ -1,5 +1,6 @@
 // refine_image: refines a rope estimate against one image file with the self-supervised loss.
-//   rosrun rope_estimator_cpp refine_image --image IMG --init INIT.json [--init INIT2.json ...]
+//   rosrun rope_estimator_cpp refine_image --image IMG (--init INIT.json | --init-points "X,Y X,Y
+//   ...")...
 //   --out OUT.json
 //       [--loss gmm|l2] [--iterations N] [--rigid-iterations N] [--rigid-sigma-scale S]
 //       [--step PX] [--em-iterations N] [--bending-weight W] [--max-bend RAD] [--sigma PX]
@@ -10,18 +11,23 @@
 // wall_ms (a warm refiner, as in refiner_node) and the first as wall_ms_first.
 // INIT.json: {"points_px": [[x, y], ...]}, two or more ordered points in the image's pixels,
 // resampled to 65 points along their polyline (with --keep-points: exactly 65 points, refined as
-// given, as refiner_node refines a state; perception's points are not equally spaced). OUT.json:
-// {"points_px": 65 points, "loss": [per iteration], "image_loss": [...], "iterations": n,
-// "wall_ms": ..., "confidence": [65]}. With --init given more than once, each start is refined and
-// the refined state with the lowest cross score (RopeRefiner::crossScore) is written as above, plus
-// "best" (its index, in the order of the --init flags), "score" (one per start) and "candidates"
-// (each start's points_px, loss and iterations); wall_ms then times the whole choice.
+// given, as refiner_node refines a state; perception's points are not equally spaced).
+// --init-points "X,Y X,Y ...": the same start on the command line, two or more points in pixels
+// separated by spaces. Starts from both flags are candidates in the order given. OUT.json:
+// {"points_px": 65 points, "loss": [per iteration], "final_loss", "image_loss": [...],
+// "iterations": n, "wall_ms": ..., "confidence": [65]}. With --init given more than once, each
+// start is refined and the refined state with the lowest cross score (RopeRefiner::crossScore) is
+// written as above, plus "best" (its index, in the order of the --init flags), "score" (one per
+// start) and "candidates" (each start's points_px, loss and iterations); wall_ms then times the
+// whole choice.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <fstream>
 #include <iostream>
+#include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -44,11 +50,49 @@ nlohmann::json pointsJson(const rope_estimator_cpp::PixelPoints& points) {
   return out;
 }
 
+// "X,Y X,Y ..." -> the points; throws naming the malformed part.
+rope_common::Polyline parseInitPoints(const std::string& text) {
+  std::vector<std::pair<double, double>> points;
+  std::istringstream words(text);
+  std::string word;
+  while (words >> word) {
+    const auto comma = word.find(',');
+    std::size_t used_x = 0, used_y = 0;
+    double x = NAN, y = NAN;
+    try {
+      if (comma != std::string::npos) {
+        x = std::stod(word.substr(0, comma), &used_x);
+        y = std::stod(word.substr(comma + 1), &used_y);
+      }
+    } catch (const std::exception&) {
+      used_x = 0;
+    }
+    if (comma == std::string::npos || used_x != comma || used_y != word.size() - comma - 1 ||
+        !std::isfinite(x) || !std::isfinite(y))
+      throw std::invalid_argument("--init-points: '" + word +
+                                  "' is not X,Y (two finite numbers, pixels)");
+    points.emplace_back(x, y);
+  }
+  if (points.size() < 2)
+    throw std::invalid_argument("--init-points has " + std::to_string(points.size()) +
+                                " point(s) in '" + text + "', expected at least 2");
+  rope_common::Polyline out(static_cast<Eigen::Index>(points.size()), 2);
+  for (std::size_t i = 0; i < points.size(); ++i)
+    out.row(static_cast<Eigen::Index>(i)) << points[i].first, points[i].second;
+  return out;
+}
+
+// A start as given: a JSON file (path) or points from the command line (text).
+struct InitSource {
+  bool inline_points = false;
+  std::string value;
+};
+
 }  // namespace
 
 int main(int argc, char** argv) {
   std::string image_path, out_path, loss = "gmm";
-  std::vector<std::string> init_paths;
+  std::vector<InitSource> init_sources;
   int repeat = 1;
   bool keep_points = false;
   rope_estimator_cpp::RopeRefinerOptions options;
@@ -62,7 +106,9 @@ int main(int argc, char** argv) {
       if (arg == "--image")
         image_path = value();
       else if (arg == "--init")
-        init_paths.push_back(value());
+        init_sources.push_back({false, value()});
+      else if (arg == "--init-points")
+        init_sources.push_back({true, value()});
       else if (arg == "--out")
         out_path = value();
       else if (arg == "--loss")
@@ -106,8 +152,10 @@ int main(int argc, char** argv) {
       } else
         throw std::invalid_argument("unknown argument " + arg);
     }
-    if (image_path.empty() || init_paths.empty() || out_path.empty())
-      throw std::invalid_argument("--image, --init and --out are required");
+    if (image_path.empty() || init_sources.empty() || out_path.empty())
+      throw std::invalid_argument("--image, --init (or --init-points) and --out are required");
+    for (const InitSource& source : init_sources)
+      if (source.inline_points) parseInitPoints(source.value);  // a usage error, exit 2
     if (loss != "gmm" && loss != "l2")
       throw std::invalid_argument("--loss is '" + loss + "', expected gmm or l2");
     if (options.max_iterations < 1) throw std::invalid_argument("--iterations must be at least 1");
@@ -138,7 +186,8 @@ int main(int argc, char** argv) {
                                   ", expected at least 1");
   } catch (const std::exception& error) {
     return fail(std::string(error.what()) +
-                    "\nusage: refine_image --image IMG --init INIT.json [--init INIT2.json ...] "
+                    "\nusage: refine_image --image IMG (--init INIT.json | --init-points \"X,Y X,Y "
+                    "...\")... "
                     "--out OUT.json [--loss gmm|l2] "
                     "[--iterations N] [--rigid-iterations N] [--rigid-sigma-scale S] [--step PX] "
                     "[--em-iterations N] [--bending-weight W] [--max-bend RAD] [--sigma PX] "
@@ -155,8 +204,20 @@ int main(int argc, char** argv) {
   cv::Mat rgb;
   cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
   std::vector<rope_estimator_cpp::PixelPoints> starts;
-  for (const std::string& init_path : init_paths) {
+  for (const InitSource& source : init_sources) {
+    const std::string& init_path = source.value;
     rope_common::Polyline init;
+    if (source.inline_points) {
+      init = parseInitPoints(source.value);
+      if (keep_points && init.rows() != rope_common::kNumRopePoints)
+        return fail("--init-points has " + std::to_string(init.rows()) +
+                    " points; --keep-points "
+                    "needs " +
+                    std::to_string(rope_common::kNumRopePoints));
+      starts.push_back(
+          keep_points ? init : rope_common::resamplePolyline(init, rope_common::kNumRopePoints));
+      continue;
+    }
     try {
       std::ifstream in(init_path);
       if (!in) return fail("cannot read " + init_path);
@@ -214,6 +275,7 @@ int main(int argc, char** argv) {
     nlohmann::json out;
     out["points_px"] = pointsJson(result.points);
     out["loss"] = result.loss;
+    out["final_loss"] = result.loss.empty() ? NAN : result.loss.back();
     out["image_loss"] = result.image_loss;
     out["iterations"] = result.iterations;
     out["rigid_iterations"] = result.rigid_iterations;
