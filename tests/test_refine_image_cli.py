@@ -5,6 +5,7 @@ import json
 
 import cv2
 import numpy as np
+import pytest
 import torch
 
 from rope_common.testing import rosrun
@@ -180,6 +181,9 @@ def test_eval_refine_photos_on_a_masked_photo(tmp_path):
     assert result["photos"] == 1
     assert result["precision_after"] >= result["precision_before"]
     assert result["precision_after"] > 0.9 and result["coverage_after"] > 0.8
+    # The 4-point start turns sharply at its 2 corners; refined on a clean tube it stays smooth.
+    assert result["zigzag_before"] == pytest.approx(2 / 63)
+    assert 0.0 <= result["zigzag_after"] < 0.05
     assert (tmp_path / "out" / "per_photo.csv").read_text().count("\n") == 2
     assert (tmp_path / "out" / "overlay_img0_gmm.png").exists()
     (tmp_path / "empty").mkdir()
