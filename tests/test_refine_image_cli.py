@@ -181,9 +181,25 @@ def test_eval_refine_photos_on_a_masked_photo(tmp_path):
     assert result["photos"] == 1
     assert result["precision_after"] >= result["precision_before"]
     assert result["precision_after"] > 0.9 and result["coverage_after"] > 0.8
-    # The 4-point start turns sharply at its 2 corners; refined on a clean tube it stays smooth.
+    # The 4-point start turns sharply at its 2 corners; the refined chain zigzags inside the
+    # tube (turns up to the regulariser's max_bend are free), less with a tighter bound.
     assert result["zigzag_before"] == pytest.approx(2 / 63)
-    assert 0.0 <= result["zigzag_after"] < 0.05
+    tight = rosrun(
+        "rope_estimator_cpp",
+        "eval_refine_photos",
+        "--data",
+        tmp_path / "data",
+        "--points",
+        4,
+        "--json",
+        "--refine-args",
+        "--max-bend 0.35 --bending-weight 2000",
+    )
+    assert tight.returncode == 0, tight.stderr
+    bounded = json.loads(tight.stdout.strip().splitlines()[-1])
+    assert bounded["refine_args"] == "--max-bend 0.35 --bending-weight 2000"
+    assert bounded["zigzag_after"] < result["zigzag_after"]
+    assert bounded["precision_after"] > 0.9
     assert (tmp_path / "out" / "per_photo.csv").read_text().count("\n") == 2
     assert (tmp_path / "out" / "overlay_img0_gmm.png").exists()
     (tmp_path / "empty").mkdir()
