@@ -165,38 +165,23 @@ def test_eval_refine_photos_on_a_masked_photo(tmp_path):
     (tmp_path / "data" / "masks").mkdir()
     cv2.imwrite(str(tmp_path / "data" / "images" / "img0.jpg"), image)
     cv2.imwrite(str(tmp_path / "data" / "masks" / "img0.png"), mask)
-    done = rosrun(
-        "rope_estimator_cpp",
-        "eval_refine_photos",
-        "--data",
-        tmp_path / "data",
-        "--points",
-        4,
-        "--json",
-        "--out",
-        tmp_path / "out",
-    )
-    assert done.returncode == 0, done.stderr
-    result = json.loads(done.stdout.strip().splitlines()[-1])
+
+    def evaluate(*extra):
+        done = rosrun(
+            "rope_estimator_cpp", "eval_refine_photos", "--data", tmp_path / "data", "--points", 4,
+            "--json", *extra,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        return json.loads(done.stdout.strip().splitlines()[-1])
+
+    result = evaluate("--out", tmp_path / "out")
     assert result["photos"] == 1
     assert result["precision_after"] >= result["precision_before"]
     assert result["precision_after"] > 0.9 and result["coverage_after"] > 0.8
     # The 4-point start turns sharply at its 2 corners; the refined chain zigzags inside the
     # tube (turns up to the regulariser's max_bend are free), less with a tighter bound.
     assert result["zigzag_before"] == pytest.approx(2 / 63)
-    tight = rosrun(
-        "rope_estimator_cpp",
-        "eval_refine_photos",
-        "--data",
-        tmp_path / "data",
-        "--points",
-        4,
-        "--json",
-        "--refine-args",
-        "--max-bend 0.35 --bending-weight 2000",
-    )
-    assert tight.returncode == 0, tight.stderr
-    bounded = json.loads(tight.stdout.strip().splitlines()[-1])
+    bounded = evaluate("--refine-args", "--max-bend 0.35 --bending-weight 2000")
     assert bounded["refine_args"] == "--max-bend 0.35 --bending-weight 2000"
     assert bounded["zigzag_after"] < result["zigzag_after"]
     assert bounded["precision_after"] > 0.9

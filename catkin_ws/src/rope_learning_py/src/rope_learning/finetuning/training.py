@@ -62,8 +62,6 @@ from rope_learning.training import distributed
 from rope_learning.training.curves import curve_figure, epochs_of, save_curves
 from rope_learning.training.fit import FitRun, progress_bar
 
-TOTALS = ("effective", "below", "temporal", "loss_sum", "terms")
-
 
 def plot_finetune_history(history: list[dict[str, float]], path: pathlib.Path, title: str) -> None:
     """Effective samples, their mean image loss and the threshold per epoch (the threshold's
@@ -220,9 +218,9 @@ def finetune_perception(
             optimizer.step()
             bar.set_postfix(effective=totals["effective"], threshold=f"{threshold:.3f}")
         if world.active:  # the epoch's counts over all the processes
-            summed = world.sum([totals[key] for key in TOTALS])
+            summed = world.sum(list(totals.values()))
             totals.update(
-                {key: type(totals[key])(v) for key, v in zip(TOTALS, summed, strict=True)}
+                {key: type(totals[key])(v) for key, v in zip(list(totals), summed, strict=True)}
             )
         if not options.freeze_batch_norm:
             calibration = torch.randperm(len(train), generator=generator)[:1600]

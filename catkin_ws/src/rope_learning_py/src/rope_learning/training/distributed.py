@@ -115,7 +115,7 @@ class World:
 
 
 def _silent(_text: str) -> None:
-    pass
+    """The log of a rank other than 0: nothing."""
 
 
 _WORLD = World()
