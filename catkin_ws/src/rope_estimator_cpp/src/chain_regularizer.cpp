@@ -44,15 +44,45 @@ double ChainRegularizer::evaluate(const PixelPoints& points, PixelPoints* gradie
     if (n1 <= 0.0 || n2 <= 0.0) continue;
     const double c = e1.dot(e2) / (n1 * n2);
     const double excess = c_max - c;
-    if (excess <= 0.0) continue;
-    r += options_.bending_weight * excess * excess;
-    // dR/dc = -2 w excess; dc/de1 = e2 / (n1 n2) - c e1 / n1^2, dc/de2 likewise.
-    const double f = -2.0 * options_.bending_weight * excess;
+    if (excess <= 0.0 && options_.smooth_weight == 0.0) continue;
+    r += options_.smooth_weight * (1.0 - c);
+    // dR/dc = -2 w excess - w_s; dc/de1 = e2 / (n1 n2) - c e1 / n1^2, dc/de2 likewise.
+    double f = -options_.smooth_weight;
+    if (excess > 0.0) {
+      r += options_.bending_weight * excess * excess;
+      f -= 2.0 * options_.bending_weight * excess;
+    }
     const Eigen::RowVector2d dc_de1 = e2 / (n1 * n2) - c * e1 / (n1 * n1);
     const Eigen::RowVector2d dc_de2 = e1 / (n1 * n2) - c * e2 / (n2 * n2);
     gradient->row(i - 1) -= f * dc_de1;
     gradient->row(i) += f * (dc_de1 - dc_de2);
     gradient->row(i + 1) += f * dc_de2;
+  }
+  if (options_.wiggle_weight > 0.0 && n >= 4) {
+    // phi_i = angle(e2) - angle(e1) at joint i, in (-pi, pi]; d angle(e) / de = perp(e) / |e|^2.
+    Eigen::VectorXd phi = Eigen::VectorXd::Zero(n), dr_dphi = Eigen::VectorXd::Zero(n);
+    for (Eigen::Index i = 1; i + 1 < n; ++i) {
+      const Eigen::RowVector2d e1 = points.row(i) - points.row(i - 1);
+      const Eigen::RowVector2d e2 = points.row(i + 1) - points.row(i);
+      phi[i] = std::atan2(e1.x() * e2.y() - e1.y() * e2.x(), e1.dot(e2));
+    }
+    for (Eigen::Index i = 1; i + 2 < n; ++i) {
+      const double d = phi[i] - phi[i + 1];
+      r += options_.wiggle_weight * d * d;
+      dr_dphi[i] += 2.0 * options_.wiggle_weight * d;
+      dr_dphi[i + 1] -= 2.0 * options_.wiggle_weight * d;
+    }
+    for (Eigen::Index i = 1; i + 1 < n; ++i) {
+      const Eigen::RowVector2d e1 = points.row(i) - points.row(i - 1);
+      const Eigen::RowVector2d e2 = points.row(i + 1) - points.row(i);
+      const double n1 = e1.squaredNorm(), n2 = e2.squaredNorm();
+      if (n1 <= 0.0 || n2 <= 0.0) continue;
+      const Eigen::RowVector2d dphi_de1 = -Eigen::RowVector2d(-e1.y(), e1.x()) / n1;
+      const Eigen::RowVector2d dphi_de2 = Eigen::RowVector2d(-e2.y(), e2.x()) / n2;
+      gradient->row(i - 1) -= dr_dphi[i] * dphi_de1;
+      gradient->row(i) += dr_dphi[i] * (dphi_de1 - dphi_de2);
+      gradient->row(i + 1) += dr_dphi[i] * dphi_de2;
+    }
   }
   return r;
 }
