@@ -82,6 +82,8 @@ def test_the_refiners_agree_step_by_step(tmp_path, model_refresh):
             "--iterations",
             "5",
             "--fixed-iterations",
+            "--scale",  # the twin's algorithm: the image's pixels, straight segments, no pyramid
+            "off",
             "--sigma",
             str(case["sigma_px"]),
             "--no-clip",

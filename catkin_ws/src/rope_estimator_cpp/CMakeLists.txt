@@ -30,6 +30,7 @@ add_library(${PROJECT_NAME}
   src/loss_cases.cpp
   src/rope_refiner.cpp
   src/rope_renderer.cpp
+  src/scaled_refiner.cpp
   src/topdown_rectifier.cpp
   src/vector_math.cpp)
 # The ROS-free library links the ROS-free cores it uses, not ${catkin_LIBRARIES} (roscpp).
@@ -69,7 +70,7 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/rectify_node.test DEPENDENCIES rectify_node)
   add_rostest(test/refiner_node.test DEPENDENCIES refiner_node)
   add_rostest(test/refiner_node_tracking.test DEPENDENCIES refiner_node)
-  foreach(name rope_renderer color_model image_loss chain_regularizer rope_refiner
+  foreach(name rope_renderer color_model image_loss chain_regularizer rope_refiner scaled_refiner
                topdown_rectifier vector_math)
     catkin_add_gtest(test_${name} test/test_${name}.cpp)
     target_link_libraries(test_${name} ${PROJECT_NAME} gtest_main)

@@ -1,11 +1,24 @@
 // refine_image: refines a rope estimate against one image file with the self-supervised loss.
 //   rosrun rope_estimator_cpp refine_image --image IMG (--init INIT.json | --init-points "X,Y X,Y
-//   ...")...
-//   --out OUT.json
+//   ...")... --out OUT.json
 //       [--loss gmm|l2] [--iterations N] [--rigid-iterations N] [--rigid-sigma-scale S]
 //       [--step PX] [--em-iterations N] [--bending-weight W] [--max-bend RAD] [--sigma PX]
 //       [--model-refresh N] [--fit-radius-sigmas S] [--no-clip] [--fixed-iterations] [--repeat N]
-//       [--keep-points] [--slide PX]
+//       [--keep-points] [--slide PX] [--rope-length-px PX [--rope-length-weight W]]
+//       [--scale auto|off] [--width-px PX] [--level-width PX] [--finish-iterations N]
+//       [--min-bend-radius WIDTHS] [--smooth-weight W] [--straight-start]
+// Scale (ScaledRefiner): with --scale auto (the default) the rope's width is measured around the
+// start (or given by --width-px) and the refinement runs on the pyramid level where the rope is
+// 4-8 px wide (--level-width: other than 4), then finishes at full resolution
+// (--finish-iterations); the pixel values of the other flags (--sigma, --step, --slide,
+// --rope-length-px) are then those of a rope 4 px wide, scaled with the rope, as are the
+// regulariser's weights. A rope under 6 px wide (the simulator's 224 x 224 renders) is refined
+// with the values as given. On a wider rope, turns between segments are free up to the segment's
+// length over --min-bend-radius rope widths (default 2; 0: --max-bend alone) and every turn pays
+// --smooth-weight (at the 4 px scale). A start of fewer than 65 points is joined along the rope
+// (a least-cost path through rope-coloured pixels; --straight-start: straight segments),
+// resampled to 65, moved to the middle of the rope and refined without the rigid stage. --scale
+// off: the values are the image's pixels, no pyramid, straight segments (as refiner_node refines).
 // --slide PX: the refiner's slide stage, shifts along the chain of up to PX each way (0: none).
 // --repeat N refines N times (the same result each time) and reports the median wall time as
 // wall_ms (a warm refiner, as in refiner_node) and the first as wall_ms_first.
@@ -15,11 +28,12 @@
 // --init-points "X,Y X,Y ...": the same start on the command line, two or more points in pixels
 // separated by spaces. Starts from both flags are candidates in the order given. OUT.json:
 // {"points_px": 65 points, "loss": [per iteration], "final_loss", "image_loss": [...],
-// "iterations": n, "wall_ms": ..., "confidence": [65]}. With --init given more than once, each
-// start is refined and the refined state with the lowest cross score (RopeRefiner::crossScore) is
-// written as above, plus "best" (its index, in the order of the --init flags), "score" (one per
-// start) and "candidates" (each start's points_px, loss and iterations); wall_ms then times the
-// whole choice.
+// "iterations": n, "wall_ms": ..., "confidence": [65], "width_px", "width_measured", "scale",
+// "pyramid_level", "max_bend_rad"}. With several starts, each start is refined and the refined
+// state with the lowest cross score (RopeRefiner::crossScore, at full resolution with the first
+// start's scale) is written as above, plus "best" (its index, in the order of the flags), "score"
+// (one per start) and "candidates" (each start's points_px, loss and iterations); wall_ms then
+// times the whole choice.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -36,6 +50,7 @@
 
 #include "rope_common/rope_geometry.h"
 #include "rope_estimator_cpp/rope_refiner.h"
+#include "rope_estimator_cpp/scaled_refiner.h"
 
 namespace {
 
@@ -82,6 +97,14 @@ rope_common::Polyline parseInitPoints(const std::string& text) {
   return out;
 }
 
+// The start refined from `init`: as given with --keep-points; fewer than 65 points with --scale
+// auto as given too (ScaledRefiner joins them along the rope); else resampled to 65 at equal steps.
+rope_common::Polyline startFrom(const rope_common::Polyline& init, bool keep_points,
+                                bool scale_auto) {
+  if (keep_points || (scale_auto && init.rows() < rope_common::kNumRopePoints)) return init;
+  return rope_common::resamplePolyline(init, rope_common::kNumRopePoints);
+}
+
 // A start as given: a JSON file (path) or points from the command line (text).
 struct InitSource {
   bool inline_points = false;
@@ -94,8 +117,9 @@ int main(int argc, char** argv) {
   std::string image_path, out_path, loss = "gmm";
   std::vector<InitSource> init_sources;
   int repeat = 1;
-  bool keep_points = false;
+  bool keep_points = false, scale_auto = true;
   rope_estimator_cpp::RopeRefinerOptions options;
+  rope_estimator_cpp::ScaleOptions scale;
   try {
     for (int i = 1; i < argc; ++i) {
       const std::string arg = argv[i];
@@ -145,6 +169,25 @@ int main(int argc, char** argv) {
         keep_points = true;
       else if (arg == "--slide")
         options.slide_px = std::stod(value());
+      else if (arg == "--scale") {
+        const std::string mode = value();
+        if (mode != "auto" && mode != "off")
+          throw std::invalid_argument("--scale is '" + mode + "', expected auto or off");
+        scale_auto = mode == "auto";
+      } else if (arg == "--width-px")
+        scale.width_px = std::stod(value());
+      else if (arg == "--straight-start")
+        scale.follow_rope = false;
+      else if (arg == "--level-width")
+        scale.level_width_px = std::stod(value());
+      else if (arg == "--smooth-weight")
+        scale.smooth_weight = std::stod(value());
+      else if (arg == "--wiggle-weight")
+        scale.wiggle_weight = std::stod(value());
+      else if (arg == "--finish-iterations")
+        scale.finish_iterations = std::stoi(value());
+      else if (arg == "--min-bend-radius")
+        scale.min_bend_radius_widths = std::stod(value());
       else if (arg == "--fixed-iterations") {  // exactly --iterations, no early stop (timing)
         options.tolerance = -INFINITY;
         options.min_step_px = 0.0;
@@ -181,6 +224,25 @@ int main(int argc, char** argv) {
       throw std::invalid_argument("--rope-length-weight is " +
                                   std::to_string(options.regularizer.rope_length_weight) +
                                   ", expected >= 0");
+    if (!(scale.width_px > 0.0) && scale.width_px != 0.0)
+      throw std::invalid_argument("--width-px is " + std::to_string(scale.width_px) +
+                                  ", expected > 0");
+    if (scale.finish_iterations < 0)
+      throw std::invalid_argument("--finish-iterations is " +
+                                  std::to_string(scale.finish_iterations) + ", expected >= 0");
+    if (!(scale.level_width_px >= 0.0))
+      throw std::invalid_argument("--level-width is " + std::to_string(scale.level_width_px) +
+                                  ", expected >= 0 (0: 4 px)");
+    if (!(scale.wiggle_weight >= 0.0))
+      throw std::invalid_argument("--wiggle-weight is " + std::to_string(scale.wiggle_weight) +
+                                  ", expected >= 0");
+    if (!(scale.smooth_weight >= 0.0))
+      throw std::invalid_argument("--smooth-weight is " + std::to_string(scale.smooth_weight) +
+                                  ", expected >= 0");
+    if (!(scale.min_bend_radius_widths >= 0.0))
+      throw std::invalid_argument("--min-bend-radius is " +
+                                  std::to_string(scale.min_bend_radius_widths) +
+                                  ", expected >= 0 (0: --max-bend alone)");
     if (repeat < 1)
       throw std::invalid_argument("--repeat is " + std::to_string(repeat) +
                                   ", expected at least 1");
@@ -193,7 +255,10 @@ int main(int argc, char** argv) {
                     "[--em-iterations N] [--bending-weight W] [--max-bend RAD] [--sigma PX] "
                     "[--model-refresh N] [--fit-radius-sigmas S] [--no-clip] [--fixed-iterations] "
                     "[--repeat N] "
-                    "[--keep-points] [--slide PX] [--rope-length-px PX [--rope-length-weight W]]",
+                    "[--keep-points] [--slide PX] [--rope-length-px PX [--rope-length-weight W]] "
+                    "[--scale auto|off] [--width-px PX] [--level-width PX] "
+                    "[--finish-iterations N] [--min-bend-radius WIDTHS] [--smooth-weight W] "
+                    "[--straight-start]",
                 2);
   }
   options.loss.kind =
@@ -214,8 +279,7 @@ int main(int argc, char** argv) {
                     " points; --keep-points "
                     "needs " +
                     std::to_string(rope_common::kNumRopePoints));
-      starts.push_back(
-          keep_points ? init : rope_common::resamplePolyline(init, rope_common::kNumRopePoints));
+      starts.push_back(startFrom(init, keep_points, scale_auto));
       continue;
     }
     try {
@@ -242,8 +306,7 @@ int main(int argc, char** argv) {
       if (keep_points && init.rows() != rope_common::kNumRopePoints)
         return fail(init_path + ": points_px has " + std::to_string(init.rows()) +
                     " points; --keep-points needs " + std::to_string(rope_common::kNumRopePoints));
-      starts.push_back(
-          keep_points ? init : rope_common::resamplePolyline(init, rope_common::kNumRopePoints));
+      starts.push_back(startFrom(init, keep_points, scale_auto));
     } catch (const nlohmann::json::exception& error) {
       return fail(init_path + ": " + error.what());
     } catch (const std::exception& error) {
@@ -251,17 +314,30 @@ int main(int argc, char** argv) {
     }
   }
   try {
-    const rope_estimator_cpp::RopeRefiner refiner(options);
+    // --scale off: the values as the image's pixels (a given width of tuned_width_px is scale 1).
+    if (!scale_auto) scale.width_px = scale.tuned_width_px;
+    const rope_estimator_cpp::ScaledRefiner refiner(options, scale);
     rope_estimator_cpp::CandidateRefinement choice;
+    rope_estimator_cpp::ScaledRefinerResult first;
     std::vector<double> times;
     for (int run = 0; run < repeat; ++run) {
       const auto t0 = std::chrono::steady_clock::now();
-      if (starts.size() == 1) {
-        choice.results = {refiner.refine(rgb, starts.front())};
-        choice.score = {0.0};
-        choice.best = 0;
-      } else {
-        choice = refiner.refineCandidates(rgb, starts);
+      choice.results.clear();
+      for (std::size_t k = 0; k < starts.size(); ++k) {
+        const rope_estimator_cpp::ScaledRefinerResult scaled = refiner.refine(rgb, starts[k]);
+        if (k == 0) first = scaled;
+        choice.results.push_back(scaled.refined);
+      }
+      choice.score = {0.0};
+      choice.best = 0;
+      if (starts.size() > 1) {
+        std::vector<rope_estimator_cpp::PixelPoints> refined;
+        for (const auto& r : choice.results) refined.push_back(r.points);
+        const rope_estimator_cpp::RopeRefiner judge(
+            rope_estimator_cpp::scaledOptions(options, first.scale));
+        choice.score = judge.crossScore(rgb, refined);
+        choice.best = static_cast<int>(std::min_element(choice.score.begin(), choice.score.end()) -
+                                       choice.score.begin());
       }
       times.push_back(
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
@@ -286,6 +362,17 @@ int main(int argc, char** argv) {
     out["confidence"] = std::vector<double>(result.confidence.data(),
                                             result.confidence.data() + result.confidence.size());
     out["image_size"] = {rgb.cols, rgb.rows};
+    out["width_px"] = scale_auto ? nlohmann::json(first.width_px) : nlohmann::json(nullptr);
+    out["width_measured"] = scale_auto && first.width_measured;
+    out["scale"] = first.scale;
+    out["pyramid_level"] = first.level;
+    out["max_bend_rad"] = first.max_bend_rad;
+    out["stage_ms"] = {{"width", first.width_ms},
+                       {"start", first.start_ms},
+                       {"level", first.level_ms},
+                       {"finish", first.finish_ms}};
+    out["level_iterations"] = first.level_iterations;
+    out["finish_iterations"] = first.finish_iterations;
     if (starts.size() > 1) {
       out["best"] = choice.best;
       out["score"] = choice.score;
