@@ -150,9 +150,9 @@ def test_eval_refine_on_generated_renders():
 
 
 def test_eval_refine_photos_on_a_masked_photo(tmp_path):
-    """eval_refine_photos on a folder of one photo and its mask: the init from the mask's
-    skeleton, refined onto the rope (precision up), per_photo.csv and an overlay written; a
-    folder without images exits 1 with the reason."""
+    """eval_refine_photos on a folder of one photo and its mask: 4 points clicked 6 px off the
+    mask's centre line, refined onto it (closer, no failure, no zigzag), per_photo.csv and the
+    overlays written; a split or a folder without images exits 1 with the reason."""
     s = np.linspace(0, 1, 400)
     truth = np.stack([400 * (0.1 + 0.8 * s), 300 * (0.5 + 0.25 * np.sin(2 * np.pi * s))], 1)
     image = np.full((300, 400, 3), 20, np.uint8)
@@ -175,23 +175,54 @@ def test_eval_refine_photos_on_a_masked_photo(tmp_path):
         return json.loads(done.stdout.strip().splitlines()[-1])
 
     result = evaluate("--out", tmp_path / "out")
-    assert result["photos"] == 1
-    assert result["precision_after"] >= result["precision_before"]
+    assert result["photos"] == 1 and result["noise_px"] == 6.0 and result["split"] == "all"
+    assert result["median_px_after"] < 1.5 < result["median_px_before"]
+    assert result["better_share"] == 1.0 and result["failures_after"] == 0
     assert result["precision_after"] > 0.9 and result["coverage_after"] > 0.8
-    # The 4-point start turns sharply at its 2 corners; the refined chain zigzags inside the
-    # tube (turns up to the regulariser's max_bend are free), less with a tighter bound.
-    assert result["zigzag_before"] == pytest.approx(2 / 63)
-    bounded = evaluate("--refine-args", "--max-bend 0.35 --bending-weight 2000")
-    assert bounded["refine_args"] == "--max-bend 0.35 --bending-weight 2000"
-    assert bounded["zigzag_after"] < result["zigzag_after"]
-    assert bounded["precision_after"] > 0.9
+    assert result["zigzag_after"] < 0.05
+    assert result["width_ratio_median"] == pytest.approx(1.0, abs=0.25)
+    given = evaluate("--given-width", "--refine-args", "--finish-iterations 0")
+    assert given["given_width"] and given["refine_args"] == "--finish-iterations 0"
+    assert given["median_px_after"] < 1.5
     assert (tmp_path / "out" / "per_photo.csv").read_text().count("\n") == 2
-    assert (tmp_path / "out" / "overlay_img0_gmm.png").exists()
+    for label in ("best", "median", "worst"):
+        assert (tmp_path / "out" / f"overlay_{label}_img0_gmm.png").exists()
+    held_out = rosrun(
+        "rope_estimator_cpp", "eval_refine_photos", "--data", tmp_path / "data", "--split",
+        "held-out", timeout=60,
+    )  # fmt: skip
+    assert held_out.returncode == 1 and "of split held-out" in held_out.stderr
     (tmp_path / "empty").mkdir()
     empty = rosrun(
         "rope_estimator_cpp", "eval_refine_photos", "--data", tmp_path / "empty", timeout=60
     )
     assert empty.returncode == 1 and "no images/img*.jpg" in empty.stderr
+
+
+def test_the_rope_width_is_measured_and_scale_flags_checked(tmp_path):
+    """The result says the width refine_image measured (the 5 px tube) and the scale it worked
+    at; --scale off refines in the image's pixels; bad scale flags exit 2 naming the flag."""
+    make_case(tmp_path)
+    common = ["--image", tmp_path / "rope.png", "--init", tmp_path / "init.json"]
+    done = run(*common, "--out", tmp_path / "a.json")
+    assert done.returncode == 0, done.stderr
+    out = json.loads((tmp_path / "a.json").read_text())
+    assert out["width_measured"] and 4.0 < out["width_px"] < 8.0, out["width_px"]
+    ratio = out["width_px"] / 4.0  # scaled from 1.5 times the 4 px the values are tuned for
+    assert out["scale"] == pytest.approx(ratio if ratio >= 1.5 else 1.0)
+    assert out["pyramid_level"] == 0
+    off = run(*common, "--scale", "off", "--out", tmp_path / "b.json")
+    assert off.returncode == 0, off.stderr
+    out = json.loads((tmp_path / "b.json").read_text())
+    assert out["width_px"] is None and out["scale"] == 1.0
+    for flag, value, message in [
+        ("--scale", "big", "--scale is 'big', expected auto or off"),
+        ("--width-px", "-3", "--width-px is -3"),
+        ("--finish-iterations", "-1", "--finish-iterations is -1"),
+        ("--min-bend-radius", "-1", "--min-bend-radius is -1"),
+    ]:
+        bad = run(*common, flag, value, "--out", tmp_path / "c.json")
+        assert bad.returncode == 2 and message in bad.stderr, (flag, bad.stderr)
 
 
 def test_several_starts_keep_the_one_on_the_rope_and_keep_points_needs_65(tmp_path):

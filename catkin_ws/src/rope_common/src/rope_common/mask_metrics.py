@@ -9,6 +9,11 @@ eval_refine_photos and rope_learning_py's photo evaluations).
 - ``rope_width_px``: the mask's area over its whole skeleton's length.
 - ``coverage_precision``: coverage, the share of mask pixels within ``reach_px`` of the polyline;
   precision, the share of the points that lie on the mask.
+- ``centre_line``: a reference centre line from a mask alone: ``skeleton_path`` smoothed over the
+  rope's width (the skeleton's pixel steps taken out) at steps of one pixel.
+- ``distance_to_line``: each point's distance to a polyline.
+- ``clicked_start``: what a person clicking a few points along the rope gives: points at equal
+  steps along the centre line, ends included, each moved by seeded Gaussian noise.
 """
 
 from __future__ import annotations
@@ -119,3 +124,35 @@ def read_mask(path) -> np.ndarray:
     if mask is None:
         raise ValueError(f"cannot read the mask {path}")
     return np.where(mask > 127, 255, 0).astype(np.uint8)
+
+
+def centre_line(mask: np.ndarray) -> tuple[np.ndarray, float]:
+    """The mask's centre line, (x, y) at steps of about one pixel, and the rope's width in pixels:
+    ``skeleton_path`` averaged over a window of the width (ends held) and resampled."""
+    path, skeleton_pixels = skeleton_path(mask)
+    width = rope_width_px(mask, skeleton_pixels)
+    half = max(1, int(round(width / 2)))
+    if len(path) > 2 * half + 1:
+        kernel = np.ones(2 * half + 1) / (2 * half + 1)
+        padded = np.concatenate([np.repeat(path[:1], half, 0), path, np.repeat(path[-1:], half, 0)])
+        path = np.stack([np.convolve(padded[:, k], kernel, mode="valid") for k in (0, 1)], 1)
+    arc = np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))
+    return along(path, max(2, int(np.ceil(arc)) + 1)), width
+
+
+def distance_to_line(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Each point's distance (pixels) to the polyline ``line`` (M >= 2 points)."""
+    a, b = line[:-1][None], line[1:][None]
+    p = np.asarray(points, np.float64)[:, None]
+    ab = b - a
+    t = np.clip(np.sum((p - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1).min(1)
+
+
+def clicked_start(
+    line: np.ndarray, count: int, noise_px: float, rng: np.random.Generator
+) -> np.ndarray:
+    """``count`` points at equal steps along ``line``, ends included, each moved by Gaussian noise
+    of ``noise_px`` pixels RMS (``noise_px / sqrt 2`` per axis)."""
+    points = along(line, count)
+    return points + rng.normal(0.0, noise_px / np.sqrt(2.0), points.shape)
