@@ -1,6 +1,7 @@
 // Synthetic images for the estimator's tests: a rope drawn with OpenCV along a known polyline.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -45,6 +46,21 @@ inline cv::Mat drawRope(const PixelPoints& points, int size, const cv::Scalar& r
         cv::Point(static_cast<int>(points(i, 0) * 16), static_cast<int>(points(i, 1) * 16)),
         rope_rgb, thickness, cv::LINE_AA, kShift);
   return image;
+}
+
+/// Each point's distance to the polyline `line` (how far off the rope, not along it), pixels.
+inline Eigen::VectorXd distancesToPolyline(const PixelPoints& points, const PixelPoints& line) {
+  Eigen::VectorXd out(points.rows());
+  for (Eigen::Index i = 0; i < points.rows(); ++i) {
+    double best = INFINITY;
+    for (Eigen::Index j = 0; j + 1 < line.rows(); ++j) {
+      const Eigen::RowVector2d e = line.row(j + 1) - line.row(j);
+      const double t = std::clamp((points.row(i) - line.row(j)).dot(e) / e.squaredNorm(), 0.0, 1.0);
+      best = std::min(best, (points.row(i) - (line.row(j) + t * e)).norm());
+    }
+    out[i] = best;
+  }
+  return out;
 }
 
 }  // namespace rope_estimator_cpp

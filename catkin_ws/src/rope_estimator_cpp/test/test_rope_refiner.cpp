@@ -18,17 +18,7 @@ double meanError(const PixelPoints& a, const PixelPoints& b) {
 
 // Mean distance from each point of `a` to the polyline `b` (how far off the rope, not along it).
 double meanDistanceToPolyline(const PixelPoints& a, const PixelPoints& b) {
-  double sum = 0.0;
-  for (Eigen::Index i = 0; i < a.rows(); ++i) {
-    double best = INFINITY;
-    for (Eigen::Index j = 0; j + 1 < b.rows(); ++j) {
-      const Eigen::RowVector2d e = b.row(j + 1) - b.row(j);
-      const double t = std::clamp((a.row(i) - b.row(j)).dot(e) / e.squaredNorm(), 0.0, 1.0);
-      best = std::min(best, (a.row(i) - (b.row(j) + t * e)).norm());
-    }
-    sum += best;
-  }
-  return sum / a.rows();
+  return distancesToPolyline(a, b).mean();
 }
 
 TEST(RopeRefinerTest, PullsAnOffsetEstimateOntoTheRope) {

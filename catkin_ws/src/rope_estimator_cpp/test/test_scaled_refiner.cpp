@@ -15,21 +15,6 @@
 namespace rope_estimator_cpp {
 namespace {
 
-// Each point's distance to the polyline `line`.
-Eigen::VectorXd distances(const PixelPoints& points, const PixelPoints& line) {
-  Eigen::VectorXd out(points.rows());
-  for (Eigen::Index i = 0; i < points.rows(); ++i) {
-    double best = INFINITY;
-    for (Eigen::Index j = 0; j + 1 < line.rows(); ++j) {
-      const Eigen::RowVector2d e = line.row(j + 1) - line.row(j);
-      const double t = std::clamp((points.row(i) - line.row(j)).dot(e) / e.squaredNorm(), 0.0, 1.0);
-      best = std::min(best, (points.row(i) - (line.row(j) + t * e)).norm());
-    }
-    out[i] = best;
-  }
-  return out;
-}
-
 double median(Eigen::VectorXd v) {
   std::sort(v.data(), v.data() + v.size());
   return v[v.size() / 2];
@@ -138,9 +123,9 @@ TEST(ScaledRefinerTest, AWideRopeIsRefinedOnAPyramidLevelAndFinishedSmooth) {
   EXPECT_EQ(result.level, 2);  // 18 px: 4.5 px on level 2
   EXPECT_GT(result.finish_iterations, 0);
   EXPECT_TRUE(result.followed_rope);
-  EXPECT_LT(median(distances(result.refined.points, truth)), 1.5);
-  EXPECT_LT(median(distances(result.refined.points, truth)),
-            0.5 * median(distances(chord65(start), truth)));
+  EXPECT_LT(median(distancesToPolyline(result.refined.points, truth)), 1.5);
+  EXPECT_LT(median(distancesToPolyline(result.refined.points, truth)),
+            0.5 * median(distancesToPolyline(chord65(start), truth)));
   // No zigzag: no turn between neighbouring segments above 60 degrees.
   for (Eigen::Index i = 1; i + 1 < 65; ++i) {
     const Eigen::RowVector2d a = result.refined.points.row(i) - result.refined.points.row(i - 1);
@@ -157,8 +142,8 @@ TEST(ScaledRefinerTest, KeepsToTheRopeItStartedOnBesideAnotherOfTheSameColour) {
   for (const unsigned seed : {1u, 2u, 3u}) {
     const PixelPoints start = clicked(mine, 6.0, seed);
     const ScaledRefinerResult result = ScaledRefiner().refine(image, start);
-    const Eigen::VectorXd to_mine = distances(result.refined.points, mine);
-    const Eigen::VectorXd to_other = distances(result.refined.points, other);
+    const Eigen::VectorXd to_mine = distancesToPolyline(result.refined.points, mine);
+    const Eigen::VectorXd to_other = distancesToPolyline(result.refined.points, other);
     EXPECT_TRUE((to_mine.array() < to_other.array()).all()) << "seed " << seed;
     EXPECT_LT(to_mine.segment(3, 59).maxCoeff(), 0.5 * result.width_px) << "seed " << seed;
     EXPECT_LT(median(to_mine), 1.5) << "seed " << seed;
@@ -178,7 +163,7 @@ TEST(ScaledRefinerTest, PassesAStraightCrossingStraightOn) {
     const ScaledRefinerResult result = ScaledRefiner().refine(image, clicked(truth, 6.0, seed));
     // Straight on: no point leaves the rope for the other's arm (the ends, which may run past the
     // rope's rounded end, apart).
-    const Eigen::VectorXd d = distances(result.refined.points, truth);
+    const Eigen::VectorXd d = distancesToPolyline(result.refined.points, truth);
     EXPECT_LT(d.segment(3, 59).maxCoeff(), 0.5 * result.width_px) << "seed " << seed;
   }
 }
@@ -198,12 +183,13 @@ TEST(ScaledRefinerTest, JoinsClickedPointsAlongTheRope) {
   const PixelPoints path = ropePath(image, ends, model, 5.5);
   EXPECT_EQ((path.row(0) - ends.row(0)).norm(), 0.0);
   EXPECT_EQ((path.bottomRows(1) - ends.bottomRows(1)).norm(), 0.0);
-  EXPECT_LT(distances(path.middleRows(3, path.rows() - 6), u).maxCoeff(), 4.0);  // half width 5
-  EXPECT_GT(distances(chord65(ends), u).maxCoeff(), 100.0);
+  EXPECT_LT(distancesToPolyline(path.middleRows(3, path.rows() - 6), u).maxCoeff(),
+            4.0);  // half width 5
+  EXPECT_GT(distancesToPolyline(chord65(ends), u).maxCoeff(), 100.0);
   // Refined from the two ends alone, the chain lies along the U.
   const ScaledRefinerResult result = ScaledRefiner().refine(image, ends);
   EXPECT_TRUE(result.followed_rope);
-  EXPECT_LT(median(distances(result.refined.points, u)), 1.5);
+  EXPECT_LT(median(distancesToPolyline(result.refined.points, u)), 1.5);
   EXPECT_THROW(ropePath(image, ends.topRows(1), model), std::invalid_argument);
 }
 
