@@ -438,13 +438,20 @@ ScaledRefinerResult ScaledRefiner::refine(const cv::Mat& rgb, const PixelPoints&
     int m = std::max(
         0, static_cast<int>(std::floor(std::log2(std::max(rgb.cols, rgb.rows) / kMeasureSidePx))));
     const double search = scale_.search_px / levelFactor(m);
-    WidthMeasurement measured = measureRopeWidth(level(m), toLevel(chord, m), search);
-    if (m > 0 && measured.width_px < kMinMeasuredWidthPx) {
-      m = 0;
-      measured = measureRopeWidth(rgb, chord, scale_.search_px);
+    try {
+      WidthMeasurement measured = measureRopeWidth(level(m), toLevel(chord, m), search);
+      if (m > 0 && measured.width_px < kMinMeasuredWidthPx) {
+        m = 0;
+        measured = measureRopeWidth(rgb, chord, scale_.search_px);
+      }
+      out.width_px = measured.width_px * levelFactor(m);
+      model = measured.model;
+    } catch (const std::invalid_argument&) {
+      // No rope-coloured run across the start (a start far off the rope): the values as given.
+      out.width_px = 0.0;
+      out.width_measured = false;
+      if (sparse) model = fitAroundChain(rgb, chord, 12.0);
     }
-    out.width_px = measured.width_px * levelFactor(m);
-    model = measured.model;
   } else {
     out.width_px = scale_.width_px;
     if (sparse) model = fitAroundChain(rgb, chord, std::max(12.0, 4.0 * out.width_px));

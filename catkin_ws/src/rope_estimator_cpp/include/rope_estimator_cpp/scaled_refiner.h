@@ -124,7 +124,7 @@ RopeRefinerOptions scaledOptions(const RopeRefinerOptions& options, double facto
 struct ScaledRefinerResult {
   RopeRefinerResult refined;  ///< at full resolution; loss and image_loss: the level's, then
                               ///< the finish's (on another scale, so not comparable across)
-  double width_px = 0.0;
+  double width_px = 0.0;      ///< 0: measured as none (no rope across the start; scale 1)
   bool width_measured = false;
   double scale = 1.0;  ///< s
   int level = 0;       ///< k
@@ -144,8 +144,8 @@ class ScaledRefiner {
                          const ScaleOptions& scale = ScaleOptions());
   /// Refines `initial` (at least 2 ordered points, pixels; fewer than 65 are joined into 65, see
   /// follow_rope) against `rgb` (CV_8UC3). Throws
-  /// std::invalid_argument for what RopeRefiner::refine throws for, and when the width can be
-  /// neither measured nor was given.
+  /// std::invalid_argument for what RopeRefiner::refine throws for. A width that cannot be
+  /// measured (no rope across the start) leaves the values as given (width_px 0, scale 1).
   ScaledRefinerResult refine(const cv::Mat& rgb, const PixelPoints& initial) const;
 
   const RopeRefinerOptions& options() const { return options_; }

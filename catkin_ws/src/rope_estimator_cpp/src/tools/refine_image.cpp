@@ -362,7 +362,8 @@ int main(int argc, char** argv) {
     out["confidence"] = std::vector<double>(result.confidence.data(),
                                             result.confidence.data() + result.confidence.size());
     out["image_size"] = {rgb.cols, rgb.rows};
-    out["width_px"] = scale_auto ? nlohmann::json(first.width_px) : nlohmann::json(nullptr);
+    out["width_px"] = scale_auto && first.width_px > 0.0 ? nlohmann::json(first.width_px)
+                                                         : nlohmann::json(nullptr);
     out["width_measured"] = scale_auto && first.width_measured;
     out["scale"] = first.scale;
     out["pyramid_level"] = first.level;
