@@ -130,15 +130,42 @@ class ClosedLoopTest(unittest.TestCase):
                 "/mppi/plan",
                 "/mppi/status",
                 "/joint_states",
+                "/executor/action",
             ]:
                 self.assertIn(topic, counts, f"{topic} not recorded")
                 self.assertGreater(counts[topic].message_count, 0)
+            self.check_executed_actions(bag_path)
             curve = trial_analysis.analyze_bag(bag_path)
             self.assertEqual(curve.outcome, "STOPPED")
             self.assertEqual(curve.steps[0], 0)
             self.assertEqual(curve.steps[-1], 5)
             print(f"L(t), true state: {np.round(curve.true_m, 4).tolist()} m", file=sys.stderr)
             self.assertLess(curve.true_m[-1], curve.true_m[0], "L did not decrease in 5 steps")
+
+    def check_executed_actions(self, bag_path: str) -> None:
+        """One executor/action per executed action: a path on the ROS clock that goes down to the
+        rope, moves the grasped point by the plan's displacement between the grasp and the
+        release, and comes back up."""
+        with rosbag.Bag(bag_path) as bag:
+            executed = [m for _, m, _ in bag.read_messages(topics=["/executor/action"])]
+        steps = [m.step for m in executed]
+        self.assertEqual(steps, sorted(set(steps)), "one executor/action per executed action")
+        self.assertEqual(steps[-1], len(steps) - 1 + steps[0])
+        for m in executed:
+            t = np.array(m.time_s)
+            tcp = np.array([[p.x, p.y, p.z] for p in m.tcp_m])
+            self.assertEqual(len(t), len(tcp))
+            self.assertTrue(np.all(np.diff(t) > 0), "times must increase")
+            self.assertLess(0.0, m.grasp_time_s)
+            self.assertLess(m.grasp_time_s, m.release_time_s)
+            self.assertLessEqual(m.release_time_s, t[-1])
+            at = [tcp[np.searchsorted(t, x) - 1] for x in (m.grasp_time_s, m.release_time_s)]
+            moved = at[1][:2] - at[0][:2]
+            planned = [m.action.displacement_x_m, m.action.displacement_y_m]
+            np.testing.assert_allclose(moved, planned, atol=1e-3)
+            self.assertLess(abs(at[0][2] - 0.006), 2e-3, "grasped at the rope's axis")
+            self.assertGreater(tcp[0, 2], 0.05, "starts high above the rope")
+            self.assertGreater(tcp[-1, 2], 0.05, "ends high above the rope")
 
 
 if __name__ == "__main__":

@@ -387,4 +387,35 @@ ExecutionPlan ActionExecutor::planWithYaw(const Eigen::Vector2d& grasp_point_m,
   return result;
 }
 
+void ExecutedPath::record(const ExecutionStep& step, double started_s, double finished_s) {
+  if (done_) return;
+  if (std::isnan(origin_s_)) {
+    if (step.name != "descend") return;
+    origin_s_ = started_s;
+  }
+  const double start = std::max(started_s - origin_s_, end());
+  switch (step.kind) {
+    case ExecutionStep::Kind::kMove:
+      for (const CartesianSample& sample : step.cartesian) {
+        const double t = start + sample.time_s;
+        if (!time_s_.empty() && t <= time_s_.back()) continue;  // the previous move's end point
+        time_s_.push_back(t);
+        tcp_m_.push_back(sample.position_m);
+      }
+      if (step.name == "retreat") done_ = true;
+      break;
+    case ExecutionStep::Kind::kGrasp:
+      grasp_time_s_ = std::max(finished_s - origin_s_, end());
+      break;
+    case ExecutionStep::Kind::kRelease:
+      release_time_s_ = std::max({finished_s - origin_s_, end(), grasp_time_s_});
+      break;
+  }
+}
+
+bool ExecutedPath::complete() const {
+  return !std::isnan(origin_s_) && time_s_.size() >= 2 && grasp_time_s_ >= 0.0 &&
+         release_time_s_ >= grasp_time_s_;
+}
+
 }  // namespace rope_mpc

@@ -264,5 +264,72 @@ TEST(ActionExecutor, UnreachableAndBadInputAreRefusedWithTheReason) {
   EXPECT_THROW(ActionExecutor(cellKinematics(), bad), std::invalid_argument);
 }
 
+TEST(ExecutedPath, LaysTheMovesFromDescentToRetreatOnTheClockWithTheGripperTimes) {
+  const ActionExecutor executor(cellKinematics(), ExecutorParams{});
+  const ExecutionPlan plan = executor.plan(Eigen::Vector2d(0.1, 0.15), Eigen::Vector2d(0.02, -0.01),
+                                           0.3, PandaLimits::ready());
+  // Each step sent 0.25 s after the previous one ended on a clock that starts at 100 s; the
+  // gripper calls take 0.1 s.
+  ExecutedPath path;
+  double clock = 100.0;
+  std::vector<double> started;
+  for (const ExecutionStep& step : plan.steps) {
+    const double duration =
+        step.kind == ExecutionStep::Kind::kMove ? step.cartesian.back().time_s : 0.1;
+    started.push_back(clock);
+    path.record(step, clock, clock + duration);
+    EXPECT_EQ(path.complete(),
+              step.name == "release" || step.name == "retreat" || step.name == "clear")
+        << step.name;
+    clock += duration + 0.25;
+  }
+  ASSERT_TRUE(path.complete());
+  // Time 0 is the descent's start; the approach (before) and the clear (after) are left out.
+  EXPECT_DOUBLE_EQ(path.origin(), started[1]);
+  const auto& steps = plan.steps;
+  EXPECT_EQ(path.times().size(),
+            steps[1].cartesian.size() + steps[3].cartesian.size() + steps[5].cartesian.size());
+  EXPECT_LT((path.positions().front() - steps[1].cartesian.front().position_m).norm(), 1e-12);
+  EXPECT_LT((path.positions().back() - steps[5].cartesian.back().position_m).norm(), 1e-12);
+  for (std::size_t k = 1; k < path.times().size(); ++k)
+    ASSERT_GT(path.times()[k], path.times()[k - 1]) << k;
+  // The carry's samples at the carry's send time, its own profile kept.
+  const double carry_start = started[3] - started[1];
+  const std::size_t first_carry = steps[1].cartesian.size();
+  EXPECT_NEAR(path.times()[first_carry], carry_start, 1e-9);
+  EXPECT_NEAR(path.times()[first_carry + 5] - path.times()[first_carry],
+              steps[3].cartesian[5].time_s, 1e-9);
+  // The grasp when its call returned (between the descent and the carry), the release after
+  // the carry and before the retreat.
+  EXPECT_NEAR(path.graspTime(), started[2] + 0.1 - started[1], 1e-9);
+  EXPECT_NEAR(path.releaseTime(), started[4] + 0.1 - started[1], 1e-9);
+  EXPECT_LT(path.graspTime(), carry_start);
+  EXPECT_LT(path.releaseTime(), started[5] - started[1]);
+}
+
+TEST(ExecutedPath, AMoveSentBeforeThePreviousEndOnACoarseClockStartsAtThatEnd) {
+  const ActionExecutor executor(cellKinematics(), ExecutorParams{});
+  const ExecutionPlan plan = executor.plan(Eigen::Vector2d(0.1, 0.15), Eigen::Vector2d(0.02, 0.0),
+                                           0.0, PandaLimits::ready());
+  ExecutedPath path;
+  // Every step "sent" at clock 5 (a clock that stood still): each move follows the previous one.
+  for (const ExecutionStep& step : plan.steps) path.record(step, 5.0, 5.0);
+  ASSERT_TRUE(path.complete());
+  for (std::size_t k = 1; k < path.times().size(); ++k)
+    ASSERT_GT(path.times()[k], path.times()[k - 1]) << k;
+  const double descend = plan.steps[1].cartesian.back().time_s;
+  EXPECT_NEAR(path.graspTime(), descend, 1e-12);
+  EXPECT_GE(path.releaseTime(), path.graspTime());
+}
+
+TEST(ExecutedPath, WithoutADescentNothingIsRecorded) {
+  const ActionExecutor executor(cellKinematics(), ExecutorParams{});
+  ExecutedPath path;
+  for (const ExecutionStep& step : executor.clearOut(PandaLimits::ready()).steps)
+    path.record(step, 1.0, 2.0);
+  EXPECT_FALSE(path.complete());
+  EXPECT_TRUE(path.times().empty());
+}
+
 }  // namespace
 }  // namespace rope_mpc

@@ -30,6 +30,7 @@ TOPICS = {
     "/rope/goal": ("rope_msgs.msg", "RopeState"),
     "/mppi/plan": ("rope_msgs.msg", "ActionPlan"),
     "/mppi/status": ("rope_msgs.msg", "PlannerStatus"),
+    "/executor/action": ("rope_msgs.msg", "ExecutedAction"),
     "/joint_states": ("sensor_msgs.msg", "JointState"),
 }
 REACHED, STOPPED = 3, 5

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <unordered_map>
@@ -52,6 +53,37 @@ struct ExecutionPlan {
   std::vector<ExecutionStep> steps;
   panda_model::JointVector final_q = panda_model::JointVector::Zero();
   double duration_s = 0.0;  ///< the moves' total, seconds
+};
+
+/// The TCP's path of one action as the arm carried it out (rope_msgs/ExecutedAction), for
+/// replaying it in the simulator: the samples of every move from "descend" to "retreat", each
+/// laid at the time it was sent, and when the gripper closed and opened; times in seconds from
+/// the descent's start. Moves before the descent ("approach", "unwind") and after the retreat
+/// ("clear") are left out: they pass high above the rope.
+class ExecutedPath {
+ public:
+  /// Adds step `step`, sent at `started_s` and done at `finished_s` (seconds on one clock, the
+  /// ROS clock in mppi_node). Steps must come in execution order. Where a move is sent before the
+  /// previous one's end on the clock (the clock's resolution), it is laid at that end.
+  void record(const ExecutionStep& step, double started_s, double finished_s);
+  /// A descent, a grasp, a release after it and at least two samples.
+  bool complete() const;
+
+  const std::vector<double>& times() const { return time_s_; }
+  const std::vector<Eigen::Vector3d>& positions() const { return tcp_m_; }
+  double graspTime() const { return grasp_time_s_; }
+  double releaseTime() const { return release_time_s_; }
+  /// The clock time of time 0 (the descent's start); NaN before it.
+  double origin() const { return origin_s_; }
+
+ private:
+  double end() const { return time_s_.empty() ? 0.0 : time_s_.back(); }
+  std::vector<double> time_s_;
+  std::vector<Eigen::Vector3d> tcp_m_;
+  double grasp_time_s_ = -1.0;
+  double release_time_s_ = -1.0;
+  double origin_s_ = std::numeric_limits<double>::quiet_NaN();
+  bool done_ = false;  // the retreat recorded
 };
 
 /// An action that cannot be executed: the step, and why (a Ruckig result code, an IK failure, a

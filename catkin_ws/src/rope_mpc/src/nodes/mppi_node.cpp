@@ -1,8 +1,8 @@
 // mppi_node: the closed loop's planner and executor. Subscribes rope/state and rope/goal, plans
-// with MppiPlanner through the /dynamics/rollout service, publishes mppi/plan, mppi/status and
-// rope/state_predicted, and executes the first actions of each plan with ActionExecutor through
-// panda/follow_trajectory and the gripper services. Thin adapter: parameters, messages, the loop;
-// when a trial ends is TrialController's.
+// with MppiPlanner through the /dynamics/rollout service, publishes mppi/plan, mppi/status,
+// rope/state_predicted and executor/action (the TCP path each action took), and executes the
+// first actions of each plan with ActionExecutor through panda/follow_trajectory and the gripper
+// services. Thin adapter: parameters, messages, the loop; when a trial ends is TrialController's.
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -26,6 +26,7 @@
 #include "rope_mpc/service_rollout_model.h"
 #include "rope_mpc/trial_controller.h"
 #include "rope_msgs/ActionPlan.h"
+#include "rope_msgs/ExecutedAction.h"
 #include "rope_msgs/PlannerStatus.h"
 #include "rope_msgs/Rollout.h"
 
@@ -130,6 +131,7 @@ class MppiNode {
     plan_pub_ = nh.advertise<rope_msgs::ActionPlan>("mppi/plan", 5);
     status_pub_ = nh.advertise<Status>("mppi/status", 20, true);
     predicted_pub_ = nh.advertise<rope_msgs::RopeState>("rope/state_predicted", 5);
+    executed_pub_ = nh.advertise<rope_msgs::ExecutedAction>("executor/action", 10);
     state_sub_ = nh.subscribe("rope/state", 5, &MppiNode::onState, this);
     goal_sub_ = nh.subscribe("rope/goal", 1, &MppiNode::onGoal, this);
     publishStatus(Status::IDLE, "waiting for a state and a goal");
@@ -373,9 +375,12 @@ class MppiNode {
       return g_stop_requested || goalChanged(generation);
     };
     bool holding = false;  // the rope, between a grasp and its release
+    ExecutedPath path;     // what the arm did, for executor/action
     for (const ExecutionStep& s : motion.steps) {
+      const double sent = ros::Time::now().toSec();
       const std::string problem =
           cancelled() ? "the goal was cleared or replaced" : arm_.run(s, cancelled);
+      if (problem.empty()) path.record(s, sent, ros::Time::now().toSec());
       if (!problem.empty() && cancelled()) {
         ROS_WARN("%s: stopped, %s", s.name.c_str(),
                  g_stop_requested ? "the node is stopping" : "the goal was cleared or replaced");
@@ -400,7 +405,32 @@ class MppiNode {
         return false;
       }
     }
+    if (path.complete()) publishExecuted(path, node, displacement);
     return true;
+  }
+
+  void publishExecuted(const ExecutedPath& path, int node, const Eigen::Vector2d& displacement) {
+    rope_msgs::ExecutedAction msg;
+    msg.header.stamp = ros::Time(path.origin());
+    msg.header.frame_id = "table";
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      msg.step = static_cast<std::uint32_t>(trial_->steps());
+    }
+    msg.action.grasp_node = static_cast<std::int16_t>(node);
+    msg.action.displacement_x_m = displacement.x();
+    msg.action.displacement_y_m = displacement.y();
+    msg.time_s = path.times();
+    for (const Eigen::Vector3d& p : path.positions()) {
+      geometry_msgs::Point point;
+      point.x = p.x();
+      point.y = p.y();
+      point.z = p.z();
+      msg.tcp_m.push_back(point);
+    }
+    msg.grasp_time_s = path.graspTime();
+    msg.release_time_s = path.releaseTime();
+    executed_pub_.publish(msg);
   }
 
   void rememberFailedGrasp(const Eigen::Vector2d& point_m) {
@@ -491,7 +521,7 @@ class MppiNode {
   std::string pause_service_;  ///< sim/pause with ~pause_sim_while_planning, else ""
   double average_m_ = NAN, maximum_m_ = NAN, planning_time_s_ = 0.0;
 
-  ros::Publisher plan_pub_, status_pub_, predicted_pub_;
+  ros::Publisher plan_pub_, status_pub_, predicted_pub_, executed_pub_;
   ros::Subscriber state_sub_, goal_sub_;
 };
 
