@@ -60,8 +60,9 @@ std::vector<MotionSequence> readMotion(std::istream& in, const std::string& name
   std::istringstream words;
   std::string magic;
   int version = 0;
-  if (!reader.next(words) || !(words >> magic >> version) || magic != "rope_motion" || version != 1)
-    reader.fail("expected the header 'rope_motion 1'");
+  if (!reader.next(words) || !(words >> magic >> version) || magic != "rope_motion" ||
+      (version != 1 && version != 2))
+    reader.fail("expected the header 'rope_motion 1' or 'rope_motion 2'");
   std::vector<MotionSequence> sequences;
   while (reader.next(words)) {
     std::string word;
@@ -85,12 +86,46 @@ std::vector<MotionSequence> readMotion(std::istream& in, const std::string& name
     for (int t = 0; t < steps; ++t) {
       int node = -1;
       Eigen::Vector2d delta;
-      if (!reader.next(words) || !(words >> node >> delta.x() >> delta.y()) || !atEnd(words))
-        reader.fail("expected action " + std::to_string(t) + " as 'NODE DX DY'");
+      const std::string expected = version == 1 ? "'NODE DX DY'" : "'NODE DX DY' or 'path ...'";
+      std::string first;
+      if (!reader.next(words) || !(words >> first))
+        reader.fail("expected action " + std::to_string(t) + " as " + expected);
+      const bool path = version == 2 && first == "path";
+      std::istringstream node_word(path ? std::string() : first);
+      int samples = 0;
+      GripperPath gripper;
+      if (!(path ? words >> node : node_word >> node) || !atEnd(node_word) ||
+          !(words >> delta.x() >> delta.y()) ||
+          (path && !(words >> samples >> gripper.grasp_time_s >> gripper.release_time_s)) ||
+          !atEnd(words))
+        reader.fail("expected action " + std::to_string(t) + " as " +
+                    (path ? std::string("'path NODE DX DY K GRASP_S RELEASE_S'") : expected));
       if (node < 0 || node >= kPoints)
         reader.fail("action " + std::to_string(t) + " grasps node " + std::to_string(node) +
                     ", expected 0..64");
       if (!delta.allFinite()) reader.fail("action " + std::to_string(t) + " is not finite");
+      if (path) {
+        if (samples < 2)
+          reader.fail("action " + std::to_string(t) + "'s path has " + std::to_string(samples) +
+                      " samples, expected >= 2");
+        for (int k = 0; k < samples; ++k) {
+          Eigen::Vector3d tcp;
+          double time = 0.0;
+          if (!reader.next(words) || !(words >> time >> tcp.x() >> tcp.y() >> tcp.z()) ||
+              !atEnd(words))
+            reader.fail("expected sample " + std::to_string(k) + " of action " + std::to_string(t) +
+                        "'s path as 't x y z'");
+          gripper.time_s.push_back(time);
+          gripper.tcp_m.push_back(tcp);
+        }
+        try {
+          gripper.validate();
+        } catch (const std::invalid_argument& error) {
+          reader.fail("action " + std::to_string(t) + ": " + error.what());
+        }
+        seq.paths.resize(static_cast<std::size_t>(steps));
+        seq.paths[static_cast<std::size_t>(t)] = std::move(gripper);
+      }
       seq.nodes.push_back(node);
       seq.deltas.push_back(delta);
     }
@@ -101,15 +136,31 @@ std::vector<MotionSequence> readMotion(std::istream& in, const std::string& name
 }
 
 void writeMotion(std::ostream& out, const std::vector<MotionSequence>& sequences) {
-  out << "rope_motion 1\n" << std::setprecision(std::numeric_limits<double>::max_digits10);
+  bool paths = false;
+  for (const MotionSequence& seq : sequences)
+    for (std::size_t t = 0; t < seq.nodes.size(); ++t) paths = paths || seq.hasPath(t);
+  out << "rope_motion " << (paths ? 2 : 1) << "\n"
+      << std::setprecision(std::numeric_limits<double>::max_digits10);
   for (const MotionSequence& seq : sequences) {
     out << "sequence " << seq.nodes.size() << " " << seq.rope_length_m << "\n";
     for (const rope_common::RopePoints& state : seq.states) {
       for (int i = 0; i < kPoints; ++i) out << (i ? " " : "") << state(i, 0) << " " << state(i, 1);
       out << "\n";
     }
-    for (std::size_t t = 0; t < seq.nodes.size(); ++t)
-      out << seq.nodes[t] << " " << seq.deltas[t].x() << " " << seq.deltas[t].y() << "\n";
+    for (std::size_t t = 0; t < seq.nodes.size(); ++t) {
+      if (seq.hasPath(t)) out << "path ";
+      out << seq.nodes[t] << " " << seq.deltas[t].x() << " " << seq.deltas[t].y();
+      if (!seq.hasPath(t)) {
+        out << "\n";
+        continue;
+      }
+      const GripperPath& path = seq.paths[t];
+      out << " " << path.time_s.size() << " " << path.grasp_time_s << " " << path.release_time_s
+          << "\n";
+      for (std::size_t k = 0; k < path.time_s.size(); ++k)
+        out << path.time_s[k] << " " << path.tcp_m[k].x() << " " << path.tcp_m[k].y() << " "
+            << path.tcp_m[k].z() << "\n";
+    }
   }
 }
 
@@ -145,7 +196,10 @@ ReplayResult replayMotion(const std::vector<MotionSequence>& sequences, const Ro
       double after_first = kFailedReplayDeviationM;
       for (int t = first; t < first + count; ++t) {
         try {
-          world.applyAction(seq.nodes[t], seq.deltas[t]);
+          if (seq.hasPath(static_cast<std::size_t>(t)))
+            world.followPath(seq.paths[static_cast<std::size_t>(t)]);
+          else
+            world.applyAction(seq.nodes[t], seq.deltas[t]);
         } catch (const RopeInstabilityError&) {
           ++result.failed;
           return std::make_pair(after_first, kFailedReplayDeviationM);

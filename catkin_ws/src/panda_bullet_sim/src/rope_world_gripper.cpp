@@ -2,6 +2,9 @@
 // node to it (rope_world.h). The rope, resets and stepping are in rope_world.cpp.
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
 
 #include <BulletSoftBody/btSoftRigidDynamicsWorld.h>
 #include <btBulletDynamicsCommon.h>
@@ -86,6 +89,84 @@ void RopeWorld::release() {
 int RopeWorld::graspedNode() const {
   if (grasped_sim_node_ < 0) return -1;
   return static_cast<int>(std::lround(grasped_sim_node_ * 64.0 / (params_.num_nodes - 1)));
+}
+
+namespace {
+
+[[noreturn]] void badPath(const std::string& what) {
+  throw std::invalid_argument("gripper path: " + what);
+}
+
+}  // namespace
+
+void GripperPath::validate() const {
+  if (time_s.size() < 2)
+    badPath("has " + std::to_string(time_s.size()) + " samples, expected >= 2");
+  if (tcp_m.size() != time_s.size())
+    badPath(std::to_string(time_s.size()) + " times but " + std::to_string(tcp_m.size()) +
+            " positions");
+  for (std::size_t k = 0; k < time_s.size(); ++k) {
+    if (!std::isfinite(time_s[k]) || !tcp_m[k].allFinite())
+      badPath("sample " + std::to_string(k) + " is not finite");
+    if (k > 0 && !(time_s[k] > time_s[k - 1])) {
+      std::ostringstream what;
+      what << "time " << k << " is " << time_s[k] << " s, not after time " << k - 1 << " ("
+           << time_s[k - 1] << " s)";
+      badPath(what.str());
+    }
+  }
+  if (!(grasp_time_s >= time_s.front() && grasp_time_s <= release_time_s &&
+        release_time_s <= time_s.back())) {
+    std::ostringstream what;
+    what << "grasp at " << grasp_time_s << " s and release at " << release_time_s
+         << " s, expected in order within its times " << time_s.front() << ".." << time_s.back()
+         << " s";
+    badPath(what.str());
+  }
+}
+
+Eigen::Vector3d GripperPath::at(double t) const {
+  if (t <= time_s.front()) return tcp_m.front();
+  if (t >= time_s.back()) return tcp_m.back();
+  const auto after = std::upper_bound(time_s.begin(), time_s.end(), t);
+  const std::size_t k = static_cast<std::size_t>(after - time_s.begin());
+  const double s = (t - time_s[k - 1]) / (time_s[k] - time_s[k - 1]);
+  return tcp_m[k - 1] + s * (tcp_m[k] - tcp_m[k - 1]);
+}
+
+ActionReport RopeWorld::followPath(const GripperPath& path) {
+  path.validate();
+  release();
+  ActionReport report;
+  const double started = sim_time_s_;
+  placeGripper(path.tcp_m.front());
+  bool grasped = false, released = false;
+  // Sample k of the physics runs from t_k to t_k + time_step_s: the gripper is sent where the
+  // path is at its end, as sim_node does with the arm's trajectory.
+  const int steps =
+      static_cast<int>(std::ceil((path.time_s.back() - path.time_s.front()) / params_.time_step_s));
+  for (int k = 0; k < steps; ++k) {
+    const double t = path.time_s.front() + k * params_.time_step_s;
+    if (!grasped && t >= path.grasp_time_s) {
+      grasped = true;
+      grasp(std::numeric_limits<double>::infinity());
+      report.sim_node = grasped_sim_node_;
+    }
+    if (grasped && !released && t >= path.release_time_s) {
+      released = true;
+      release();
+    }
+    setGripperPosition(path.at(t + params_.time_step_s));
+    step();
+    ++report.steps;
+  }
+  release();
+  const int before = static_cast<int>(std::lround(sim_time_s_ / params_.time_step_s));
+  report.settled = settle();
+  report.steps += static_cast<int>(std::lround(sim_time_s_ / params_.time_step_s)) - before;
+  checkStable();
+  report.simulated_s = sim_time_s_ - started;
+  return report;
 }
 
 }  // namespace panda_bullet_sim

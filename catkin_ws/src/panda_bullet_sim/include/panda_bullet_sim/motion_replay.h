@@ -9,6 +9,14 @@
 //   sequence T LENGTH_M        (T actions, the rope's rest length in metres)
 //   x0 y0 x1 y1 ... x64 y64    (T + 1 lines: the states before and after each action, metres)
 //   NODE DX DY                 (T lines: the grasped state point and its planar displacement, m)
+//
+// Version 2 ("rope_motion 2") lets an action be the gripper path the arm took instead (from a
+// trial's executor/action, rope_msgs/ExecutedAction): in place of its NODE DX DY line
+//
+//   path NODE DX DY K GRASP_S RELEASE_S   (the plan's action, K samples, when the gripper closed
+//   t x y z                                and opened, s; then K lines: time s, TCP m, `table`)
+//
+// Such an action is replayed with RopeWorld::followPath, the others with applyAction.
 #pragma once
 
 #include <iosfwd>
@@ -19,6 +27,7 @@
 #include <Eigen/Core>
 
 #include "panda_bullet_sim/rope_params.h"
+#include "panda_bullet_sim/rope_world.h"
 
 namespace panda_bullet_sim {
 
@@ -28,12 +37,17 @@ struct MotionSequence {
   std::vector<rope_common::RopePoints> states;
   std::vector<int> nodes;
   std::vector<Eigen::Vector2d> deltas;
+  /// Empty, or one per action: the path the arm took (an empty path: the scripted action).
+  std::vector<GripperPath> paths;
+
+  bool hasPath(std::size_t t) const { return t < paths.size() && !paths[t].empty(); }
 };
 
 /// Reads a motion file. Throws std::invalid_argument naming `name`, the line and what is wrong.
 std::vector<MotionSequence> readMotion(std::istream& in, const std::string& name);
 
-/// Writes sequences in the format readMotion reads (full double precision).
+/// Writes sequences in the format readMotion reads (full double precision; version 2 where an
+/// action has a path).
 void writeMotion(std::ostream& out, const std::vector<MotionSequence>& sequences);
 
 /// Deviation counted for a replay the simulator could not finish (the rope became unstable),
@@ -55,7 +69,7 @@ struct ReplayResult {
 };
 
 /// Replays every sequence with `params` (the rope length taken from each sequence, the rope laid
-/// anywhere on the table). horizon >= 1.
+/// anywhere on the table); an action with a path follows it. horizon >= 1.
 /// Throws std::invalid_argument for invalid parameters or a recorded state the simulator cannot
 /// lay (outside the workspace), naming the sequence and step.
 ReplayResult replayMotion(const std::vector<MotionSequence>& sequences, const RopeParams& params,

@@ -49,6 +49,24 @@ struct ActionReport {
   bool settled = false;      ///< every node slower than settle_speed_mps at the end
 };
 
+/// A recorded TCP path (rope_msgs/ExecutedAction): positions (metres, `table`) at increasing
+/// times, the gripper closing at grasp_time_s and opening at release_time_s (seconds on the path's
+/// clock).
+struct GripperPath {
+  std::vector<double> time_s;
+  std::vector<Eigen::Vector3d> tcp_m;
+  double grasp_time_s = 0.0;
+  double release_time_s = 0.0;
+
+  bool empty() const { return time_s.empty(); }
+  /// Throws std::invalid_argument naming what is wrong: fewer than 2 samples, as many times as
+  /// positions, times that do not increase, values that are not finite, or a grasp and release
+  /// not in order within the path's times.
+  void validate() const;
+  /// The TCP at time t: linear between samples, held before the first and after the last.
+  Eigen::Vector3d at(double t) const;
+};
+
 class RopeWorld {
  public:
   /// Builds the world and a straight rope along the table's y axis. Throws std::invalid_argument
@@ -78,6 +96,12 @@ class RopeWorld {
   /// that is not finite or longer than max_displacement_m, or a target outside the workspace;
   /// throws RopeInstabilityError when the simulation fails.
   ActionReport applyAction(int node, const Eigen::Vector2d& displacement_m);
+  /// One action as an arm carried it out: the gripper placed at the path's first position and
+  /// moved along it, one physics step at a time; at grasp_time_s it grasps the node nearest the
+  /// TCP, wherever it is (the recorded grasp found the rope), and at release_time_s lets go; at
+  /// the path's end the rope settles. report.sim_node is the grasped node. Throws
+  /// std::invalid_argument for an invalid path and RopeInstabilityError when the simulation fails.
+  ActionReport followPath(const GripperPath& path);
 
   /// The 65-point state, x and y in metres: the simulation nodes resampled at 65 equal steps of
   /// the rope's rest length (with 65 nodes, the nodes themselves).

@@ -4,7 +4,8 @@
 //                                         [--set key=value ...] [--json]
 //   rosrun panda_bullet_sim replay_motion --check [--params FILE] [--set key=value ...]
 //
-// Resets the rope to every recorded state, applies the recorded action and compares the result
+// Resets the rope to every recorded state, applies the recorded action (a scripted drag, or the
+// recorded gripper path where the file has one) and compares the result
 // with the recorded next state (the one-step deviation), and replays windows of H actions open
 // loop (the horizon deviation); both are mean point distances in metres (motion_replay.h). The
 // motion file is what rope_learning's identify_sim_params writes (format in motion_replay.h).
