@@ -1,5 +1,6 @@
 """identify_sim_params end to end on the real simulator (tiny recordings), and its readers of
-trial rosbags: the actions a trial executed, and a clear message for a bag without the topics."""
+trial rosbags: the actions a trial executed (with the TCP paths the arm took, replayed by the
+simulator), and a clear message for a bag without the topics."""
 
 import json
 
@@ -7,11 +8,12 @@ import numpy as np
 import pytest
 import rosbag
 import rospy
+from geometry_msgs.msg import Point
 
 from rope_common.conversions import numpy_to_rope_state
 from rope_common.testing import rosrun
 from rope_learning.sysid import motion as motion_io
-from rope_msgs.msg import ActionPlan, PlannerStatus, RopeAction
+from rope_msgs.msg import ActionPlan, ExecutedAction, PlannerStatus, RopeAction
 
 
 def identify(*args):
@@ -117,9 +119,31 @@ def test_bad_options_are_refused_naming_them(hidden_recording, tmp_path, option,
     assert message in run.stderr
 
 
+def executed_action(step, start_s, at, delta):
+    """An ExecutedAction as mppi_node publishes it: down from 5 cm onto ``at`` (x, y) in 0.5 s,
+    the grasp, a 1 s carry by ``delta`` lifted 2 cm, the release, back up in 0.5 s."""
+    msg = ExecutedAction(step=step, action=RopeAction(10, float(delta[0]), float(delta[1])))
+    msg.header.stamp = rospy.Time.from_sec(start_s)
+    msg.header.frame_id = "table"
+    grasp = np.array([at[0], at[1], 0.006])
+    target = grasp + np.array([delta[0], delta[1], 0.0])
+    up = np.array([0.0, 0.0, 0.05])
+    samples = [(0.01 * k, grasp + up * (1 - k / 50)) for k in range(51)]
+    for k in range(1, 101):
+        u = k / 100
+        lift = np.array([0.0, 0.0, 0.02 * np.sin(np.pi * u)])
+        samples.append((0.6 + 0.01 * k, grasp + (target - grasp) * u * u * (3 - 2 * u) + lift))
+    samples += [(1.7 + 0.01 * k, target + up * k / 50) for k in range(1, 51)]
+    msg.time_s = [t for t, _ in samples]
+    msg.tcp_m = [Point(*p) for _, p in samples]
+    msg.grasp_time_s, msg.release_time_s = 0.55, 1.65
+    return msg
+
+
 def write_bag(path, topics, drags=4, fail_at=2):
     """A trial as run_trial records it: plans (one action each), statuses, true and estimated
-    states; the action of plan ``fail_at`` fails (the next plan comes at the same step)."""
+    states, the executed actions' paths; the action of plan ``fail_at`` fails (the next plan
+    comes at the same step)."""
     rng = np.random.default_rng(0)
     true = np.stack([np.linspace(-0.3, 0.3, 65), np.zeros(65)], axis=1)
     with rosbag.Bag(str(path), "w") as bag:
@@ -146,6 +170,14 @@ def write_bag(path, topics, drags=4, fail_at=2):
             if "/mppi/plan" in topics:
                 bag.write("/mppi/plan", plan, rospy.Time.from_sec(t + 0.02))
             if k != fail_at:
+                if "/executor/action" in topics:
+                    msg = executed_action(
+                        step,
+                        t + 1.0,
+                        true[12],
+                        plan.actions[0].displacement_x_m * np.array([1.0, 0.0]),
+                    )
+                    bag.write("/executor/action", msg, rospy.Time.from_sec(t + 3.0))
                 step += 1
                 true = true + rng.normal(0, 0.002, size=2)
             t += 5.0
@@ -165,6 +197,47 @@ def test_reads_the_actions_a_trial_executed(tmp_path):
     estimated = motion_io.from_bags([str(path)], "estimated", chunk=1)
     assert [s.steps for s in estimated.sequences] == [1, 1, 1]
     assert estimated.sequences[0].nodes.tolist() == [10]
+
+
+def test_reads_and_replays_the_paths_the_arm_took(tmp_path):
+    path = tmp_path / "trial.bag"
+    topics = ["/rope/state_true", "/rope/state", "/mppi/plan", "/mppi/status", "/executor/action"]
+    write_bag(path, topics)
+    recorded = motion_io.from_bags([str(path)], "true", chunk=10)
+    assert recorded.path_actions == 3 and recorded.source["path_actions"] == 3
+    first = recorded.sequences[0].paths[1]
+    assert first.tcp_m.shape == (201, 3)
+    assert first.time_s[0] == 0.0 and first.release_time_s == pytest.approx(1.65)
+    np.testing.assert_allclose(first.tcp_m[150, :2] - first.tcp_m[50, :2], [0.02, 0.0], atol=1e-12)
+    scripted = motion_io.from_bags([str(path)], "true", chunk=10, replay="scripted")
+    assert scripted.path_actions == 0
+    assert [s.steps for s in scripted.sequences] == [s.steps for s in recorded.sequences]
+    # Written as version 2 and replayed by the simulator along the paths.
+    motion_file = tmp_path / "motion.txt"
+    motion_io.write_motion(recorded, motion_file)
+    text = motion_file.read_text()
+    assert text.startswith("rope_motion 2\n") and text.count("\npath 12 ") == 3
+    replay = rosrun(
+        "panda_bullet_sim",
+        "replay_motion",
+        "--motion",
+        motion_file,
+        "--horizon",
+        1,
+        "--json",
+        timeout=120,
+    )
+    assert replay.returncode == 0, replay.stderr
+    result = json.loads(replay.stdout)
+    assert result["transitions"] == 3 and result["failed"] == 0
+    # A bag from before mppi_node published the paths: --replay path names the topic.
+    old = tmp_path / "old.bag"
+    write_bag(old, topics[:-1])
+    assert motion_io.from_bags([str(old)], "true").path_actions == 0
+    with pytest.raises(motion_io.MotionError, match="no /executor/action .*--replay scripted"):
+        motion_io.from_bags([str(old)], "true", replay="path")
+    with pytest.raises(motion_io.MotionError, match="replay is 'drag'"):
+        motion_io.from_bags([str(path)], "true", replay="drag")
 
 
 def test_a_bag_without_the_topics_names_them(tmp_path):

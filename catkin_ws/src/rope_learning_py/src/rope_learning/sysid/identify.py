@@ -58,6 +58,13 @@ def parser() -> argparse.ArgumentParser:
         default="true",
         help="bags: the true states (/rope/state_true) or the estimated ones (/rope/state)",
     )
+    p.add_argument(
+        "--replay",
+        choices=motion_io.REPLAY_MODES,
+        default="auto",
+        help="bags: replay each action along the TCP path the arm took (/executor/action) where "
+        "the bag has it (auto), only so (path), or as the generator's scripted drag (scripted)",
+    )
     p.add_argument("--sequences", type=int, help="--data: use the first N sequences")
     p.add_argument("--steps", type=int, help="--data: use the first T actions of each")
     p.add_argument(
@@ -176,7 +183,7 @@ def load_motion(args: argparse.Namespace, horizon: int) -> motion_io.Motion:
     if args.bag:
         if args.sequences is not None or args.steps is not None:
             raise ValueError("--sequences and --steps are for --data")
-        recorded = motion_io.from_bags(args.bag, args.states, chunk=horizon)
+        recorded = motion_io.from_bags(args.bag, args.states, chunk=horizon, replay=args.replay)
     else:
         recorded = motion_io.from_dynamics_h5(args.data, args.sequences, args.steps)
     if args.state_noise_m:
@@ -342,7 +349,9 @@ def identify(args: argparse.Namespace) -> int:
     prepare_out(out, run, resume=not args.no_resume)
     log(
         f"identify_sim_params: {recorded.actions} actions in {len(recorded.sequences)} sequences "
-        f"({recorded.source.get('kind')}), {len(ranges)} keys, {settings.iterations} x "
+        f"({recorded.source.get('kind')}"
+        + (f", {recorded.path_actions} along the arm's path" if recorded.path_actions else "")
+        + f"), {len(ranges)} keys, {settings.iterations} x "
         f"{settings.population} replays and {settings.polish_rounds} polish rounds of "
         f"{2 * len(ranges)}, {args.jobs} jobs"
     )

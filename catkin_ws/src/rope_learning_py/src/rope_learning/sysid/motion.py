@@ -1,6 +1,7 @@
 """Recorded rope motion for system identification: sequences of states with the action between
 each state and the next, read from a dynamics dataset (HDF5) or from trial rosbags, and written as
-the plain-text motion file panda_bullet_sim's ``replay_motion`` reads."""
+the plain-text motion file panda_bullet_sim's ``replay_motion`` reads. An action of a trial can
+carry the TCP path the arm took (``/executor/action``), which the replay then follows."""
 
 from __future__ import annotations
 
@@ -23,11 +24,22 @@ class MotionError(ValueError):
 
 
 @dataclass
+class GripperPath:
+    """The TCP's path of one executed action (rope_msgs/ExecutedAction), seconds and metres."""
+
+    time_s: np.ndarray  # (K,), increasing
+    tcp_m: np.ndarray  # (K, 3), frame `table`
+    grasp_time_s: float
+    release_time_s: float
+
+
+@dataclass
 class MotionSequence:
     rope_length_m: float
     states: np.ndarray  # (T + 1, 65, 2), metres
     nodes: np.ndarray  # (T,), 0..64
     deltas: np.ndarray  # (T, 2), metres
+    paths: list[GripperPath | None] | None = None  # per action, or None: scripted drags
 
     @property
     def steps(self) -> int:
@@ -42,6 +54,11 @@ class Motion:
     @property
     def actions(self) -> int:
         return sum(s.steps for s in self.sequences)
+
+    @property
+    def path_actions(self) -> int:
+        """Actions that carry the TCP path the arm took."""
+        return sum(p is not None for s in self.sequences for p in (s.paths or []))
 
     def identity_deviation_m(self) -> float:
         """Mean point distance between consecutive recorded states: the deviation of a model that
@@ -108,16 +125,24 @@ def from_dynamics_h5(
 #: What a trial bag must hold (besides the states topic).
 BAG_TOPICS = ("/mppi/plan", "/mppi/status")
 STATE_TOPICS = {"true": "/rope/state_true", "estimated": "/rope/state"}
+PATH_TOPIC = "/executor/action"
+#: How a bag's actions are replayed: along the recorded TCP paths where the bag has them
+#: (``auto``), only so (``path``: every action must have one), or as scripted drags.
+REPLAY_MODES = ("auto", "path", "scripted")
 
 
-def from_bags(paths: list[str], states: str = "true", chunk: int = 10) -> Motion:
+def from_bags(
+    paths: list[str], states: str = "true", chunk: int = 10, replay: str = "auto"
+) -> Motion:
     """The executed actions of trials recorded by ``run_trial``, with the states before and
     after each (``states``: ``true``, /rope/state_true, or ``estimated``, /rope/state, at the
     stamps of the observations the planner used). An action counts when the next plan (or the
     trial's end) comes one executed action later; runs of consecutive actions are cut into
     sequences of ``chunk`` actions (a shorter rest is kept as its own sequence). With true states
     and estimates in the bag, the grasped node is the true rope's point nearest the estimate's
-    point the arm went to, as the gripper grasps the node nearest it."""
+    point the arm went to, as the gripper grasps the node nearest it. ``replay`` (REPLAY_MODES):
+    whether each action carries the TCP path the arm took (/executor/action, matched by its
+    step and its stamp between the two observations)."""
     import rosbag  # noqa: PLC0415 (ROS Python, only for bags)
 
     from rope_common.conversions import rope_state_to_numpy  # noqa: PLC0415
@@ -125,9 +150,17 @@ def from_bags(paths: list[str], states: str = "true", chunk: int = 10) -> Motion
 
     if states not in STATE_TOPICS:
         raise MotionError(f"states is '{states}', expected one of {sorted(STATE_TOPICS)}")
+    if replay not in REPLAY_MODES:
+        raise MotionError(f"replay is '{replay}', expected one of {', '.join(REPLAY_MODES)}")
     state_topic = STATE_TOPICS[states]
     sequences: list[MotionSequence] = []
-    source = {"kind": "rosbag", "paths": list(paths), "states": state_topic, "skipped": 0}
+    source = {
+        "kind": "rosbag",
+        "paths": list(paths),
+        "states": state_topic,
+        "skipped": 0,
+        "replay": replay,
+    }
     for path in paths:
         try:
             bag = rosbag.Bag(path)
@@ -135,19 +168,30 @@ def from_bags(paths: list[str], states: str = "true", chunk: int = 10) -> Motion
             raise MotionError(f"{path}: cannot be read as a rosbag: {error}") from None
         with bag:
             present = set(bag.get_type_and_topic_info().topics)
-            missing = [t for t in (*BAG_TOPICS, state_topic) if t not in present]
+            needed = (*BAG_TOPICS, state_topic, *([PATH_TOPIC] if replay == "path" else []))
+            missing = [t for t in needed if t not in present]
             if missing:
                 raise MotionError(
                     f"{path}: the bag has no {', '.join(missing)} (recorded topics: "
                     f"{', '.join(sorted(present)) or 'none'}); identify_sim_params needs "
-                    f"{', '.join((*BAG_TOPICS, state_topic))}"
+                    f"{', '.join(needed)}"
+                    + (
+                        " (--replay path; a bag recorded before mppi_node published it: "
+                        "--replay scripted)"
+                        if PATH_TOPIC in missing
+                        else ""
+                    )
                 )
             series: dict[str, list[tuple[float, np.ndarray]]] = {"true": [], "estimated": []}
             events = []
+            executed: dict[int, list] = {}  # step -> ExecutedAction messages
             for topic, msg, received in bag.read_messages(
-                topics=[*BAG_TOPICS, *STATE_TOPICS.values()]
+                topics=[*BAG_TOPICS, *STATE_TOPICS.values(), PATH_TOPIC]
             ):
-                if topic == "/rope/state_true":
+                if topic == PATH_TOPIC:
+                    if replay != "scripted":
+                        executed.setdefault(int(msg.step), []).append(msg)
+                elif topic == "/rope/state_true":
                     series["true"].append((msg.header.stamp.to_sec(), rope_state_to_numpy(msg)))
                 elif topic == "/rope/state":
                     series["estimated"].append(
@@ -189,21 +233,45 @@ def from_bags(paths: list[str], states: str = "true", chunk: int = 10) -> Motion
                 if estimate is not None:
                     node = int(np.argmin(np.linalg.norm(before - estimate[node], axis=1)))
             delta = np.array([action.displacement_x_m, action.displacement_y_m])
+            path = None
+            if replay != "scripted":
+                path = _executed_path(executed.get(step_at, []), stamp, next_stamp)
+                if path is None and replay == "path":
+                    source["skipped"] += 1  # executed, but its path is not in the bag
+                    sequences.extend(_cut(run, chunk))
+                    continue
             if run and not np.array_equal(run[-1][3], before):
                 sequences.extend(_cut(run, chunk))
-            run.append((before, node, delta, after))
+            run.append((before, node, delta, after, path))
         sequences.extend(_cut(run, chunk))
     if not sequences:
         raise MotionError(
             f"{', '.join(paths)}: no executed action with a state before and after it "
             f"({source['skipped']} skipped)"
         )
-    return Motion(sequences, source)
+    motion = Motion(sequences, source)
+    source["path_actions"] = motion.path_actions
+    return motion
+
+
+def _executed_path(messages: list, after_s: float, before_s: float) -> GripperPath | None:
+    """The TCP path of the ExecutedAction among ``messages`` (one step's) that started between
+    the two observations, in seconds from its start; None when there is none."""
+    for msg in messages:
+        start = msg.header.stamp.to_sec()
+        if after_s <= start <= before_s:
+            return GripperPath(
+                np.asarray(msg.time_s, dtype=np.float64),
+                np.array([[p.x, p.y, p.z] for p in msg.tcp_m], dtype=np.float64).reshape(-1, 3),
+                float(msg.grasp_time_s),
+                float(msg.release_time_s),
+            )
+    return None
 
 
 def _cut(run: list, chunk: int) -> list[MotionSequence]:
-    """Consecutive (before, node, delta, after) transitions as sequences of ``chunk`` actions (a
-    shorter rest as its own); empties ``run``."""
+    """Consecutive (before, node, delta, after, path) transitions as sequences of ``chunk``
+    actions (a shorter rest as its own); empties ``run``."""
     sequences = []
     for first in range(0, len(run), chunk):
         piece = run[first : first + chunk]
@@ -216,6 +284,7 @@ def _cut(run: list, chunk: int) -> list[MotionSequence]:
                 np.stack([*before, after]),
                 np.array([p[1] for p in piece], dtype=np.int64),
                 np.stack([p[2] for p in piece]),
+                [p[4] for p in piece] if any(p[4] is not None for p in piece) else None,
             )
         )
     run.clear()
@@ -240,18 +309,29 @@ def with_smooth_noise(motion: Motion, sigma_m: float, seed: int) -> Motion:
             )
             rms = math.sqrt(float((field_m**2).sum(axis=1).mean()))
             states[t] += field_m * (sigma_m / rms if rms > 0 else 0.0)
-        noisy.append(MotionSequence(seq.rope_length_m, states, seq.nodes, seq.deltas))
+        noisy.append(MotionSequence(seq.rope_length_m, states, seq.nodes, seq.deltas, seq.paths))
     return Motion(noisy, {**motion.source, "state_noise_m": sigma_m, "noise_seed": seed})
 
 
 def write_motion(motion: Motion, path: str | pathlib.Path) -> None:
-    """The plain-text motion file (panda_bullet_sim/motion_replay.h) at ``path``."""
-    lines = ["rope_motion 1"]
+    """The plain-text motion file (panda_bullet_sim/motion_replay.h) at ``path``: version 2,
+    with the gripper paths, where any action has one."""
+    lines = [f"rope_motion {2 if motion.path_actions else 1}"]
     for seq in motion:
         lines.append(f"sequence {seq.steps} {seq.rope_length_m!r}")
         lines.extend(" ".join(repr(float(v)) for v in state.ravel()) for state in seq.states)
-        lines.extend(
-            f"{int(n)} {float(d[0])!r} {float(d[1])!r}"
-            for n, d in zip(seq.nodes, seq.deltas, strict=True)
-        )
+        paths = seq.paths or [None] * seq.steps
+        for n, d, p in zip(seq.nodes, seq.deltas, paths, strict=True):
+            action = f"{int(n)} {float(d[0])!r} {float(d[1])!r}"
+            if p is None:
+                lines.append(action)
+                continue
+            lines.append(
+                f"path {action} {len(p.time_s)} {float(p.grasp_time_s)!r} "
+                f"{float(p.release_time_s)!r}"
+            )
+            lines.extend(
+                f"{float(t)!r} {float(x)!r} {float(y)!r} {float(z)!r}"
+                for t, (x, y, z) in zip(p.time_s, p.tcp_m, strict=True)
+            )
     pathlib.Path(path).write_text("\n".join(lines) + "\n")
