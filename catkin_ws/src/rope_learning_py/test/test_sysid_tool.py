@@ -111,6 +111,7 @@ def test_identifies_friction_and_resumes(hidden_recording, tmp_path):
         (["--range", "friction=0.1:0.5"], "friction is not among --keys"),
         (["--set", "bending=1"], "unknown rope parameter 'bending'"),
         (["--elites", "30"], "elites is 30"),
+        (["--evaluate-states", "true"], "--evaluate-states is for --bag"),
     ],
 )
 def test_bad_options_are_refused_naming_them(hidden_recording, tmp_path, option, message):
@@ -230,6 +231,17 @@ def test_reads_and_replays_the_paths_the_arm_took(tmp_path):
     assert replay.returncode == 0, replay.stderr
     result = json.loads(replay.stdout)
     assert result["transitions"] == 3 and result["failed"] == 0
+    # Identified from the estimates along the paths, measured on the true states too.
+    run = identify(
+        "--bag", path, "--out", tmp_path / "run", "--states", "estimated",
+        "--evaluate-states", "true", "--keys", "friction_coefficient", "--population", 4,
+        "--elites", 2, "--iterations", 1, "--polish-rounds", 0, "--scan", 0, "--json",
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    report = json.loads((tmp_path / "run/report.json").read_text())
+    assert report["source"]["path_actions"] == 3 and report["source"]["replay"] == "auto"
+    assert "/rope/state_true" in report["evaluated_on"]["path"]
+    assert set(report["evaluated_on"]) == {"path", "start", "found"}
     # A bag from before mppi_node published the paths: --replay path names the topic.
     old = tmp_path / "old.bag"
     write_bag(old, topics[:-1])

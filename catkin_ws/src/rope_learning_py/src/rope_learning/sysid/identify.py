@@ -131,6 +131,12 @@ def parser() -> argparse.ArgumentParser:
         help="also measure start, found and reference parameters on this recording "
         "(a clean one, when identifying from noisy states)",
     )
+    p.add_argument(
+        "--evaluate-states",
+        choices=sorted(motion_io.STATE_TOPICS),
+        help="bags: also measure start, found and reference parameters on the bags' states of "
+        "this kind (the true ones, when identifying from the estimates)",
+    )
     p.add_argument("--no-resume", action="store_true", help="start over, discarding DIR's cache")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument(
@@ -306,6 +312,8 @@ def checked_options(args: argparse.Namespace):
                 raise ValueError(f"--{name} is {getattr(args, name)}, expected at least 1")
         if args.scan < 0 or args.scan == 1:
             raise ValueError(f"--scan is {args.scan}, expected 0 (none) or at least 2")
+        if args.evaluate_states and not args.bag:
+            raise ValueError("--evaluate-states is for --bag (--evaluate-data for --data)")
         if not (args.state_noise_m >= 0 and math.isfinite(args.state_noise_m)):
             raise ValueError(f"--state-noise-m is {args.state_noise_m}, expected >= 0 metres")
         settings = CemSettings(
@@ -400,8 +408,16 @@ def identify(args: argparse.Namespace) -> int:
         plot_scan(out / SCAN_PLOT, scan, ranges, result.best, reference)
 
     evaluated_on = {}
+    clean = None
     if args.evaluate_data:
         clean = motion_io.from_dynamics_h5(args.evaluate_data, args.sequences, args.steps)
+        evaluated = args.evaluate_data
+    elif args.evaluate_states:
+        clean = motion_io.from_bags(
+            args.bag, args.evaluate_states, chunk=args.horizon, replay=args.replay
+        )
+        evaluated = f"{', '.join(args.bag)} ({motion_io.STATE_TOPICS[args.evaluate_states]})"
+    if clean is not None:
         clean_path = out / "evaluate_motion.txt"
         motion_io.write_motion(clean, clean_path)
         named = {
@@ -409,9 +425,9 @@ def identify(args: argparse.Namespace) -> int:
             "found": result.best,
             **({"reference": reference} if reference else {}),
         }
-        outcomes = evaluate(list(named.values()), "evaluate-data", clean_path)
+        outcomes = evaluate(list(named.values()), "evaluation", clean_path)
         evaluated_on = {
-            "path": args.evaluate_data,
+            "path": evaluated,
             **{name: costs_of(o) for name, o in zip(named, outcomes, strict=True)},
         }
 
@@ -484,6 +500,16 @@ def summary_text(report: dict) -> str:
             f"{name:<12}{1000 * c['one_step_m']:>13.3f}"
             f"{(1000 * horizon if horizon is not None else math.nan):>12.3f}"
         )
+    evaluated = report.get("evaluated_on") or {}
+    for name, c in evaluated.items():
+        if name != "path":
+            horizon = c["horizon_m"]
+            lines.append(
+                f"{name + ' (eval)':<12}{1000 * c['one_step_m']:>13.3f}"
+                f"{(1000 * horizon if horizon is not None else math.nan):>12.3f}"
+            )
+    if evaluated:
+        lines.append(f"(eval): measured on {evaluated['path']}")
     lines.append("found: " + ", ".join(f"{k}={v:.4g}" for k, v in report["found_values"].items()))
     loose = [k for k, spread in report["scan_spread"].items() if spread < SPREAD_PINNED]
     if loose:
