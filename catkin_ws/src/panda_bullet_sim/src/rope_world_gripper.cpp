@@ -141,8 +141,8 @@ ActionReport RopeWorld::followPath(const GripperPath& path) {
   const double started = sim_time_s_;
   placeGripper(path.tcp_m.front());
   bool grasped = false, released = false;
-  // Sample k of the physics runs from t_k to t_k + time_step_s: the gripper is sent where the
-  // path is at its end, as sim_node does with the arm's trajectory.
+  // Physics step k runs from t_k to t_k + time_step_s with the gripper sent where the path is at
+  // t_k, as sim_node sends the arm's trajectory sampled at the step's start.
   const int steps =
       static_cast<int>(std::ceil((path.time_s.back() - path.time_s.front()) / params_.time_step_s));
   for (int k = 0; k < steps; ++k) {
@@ -156,7 +156,7 @@ ActionReport RopeWorld::followPath(const GripperPath& path) {
       released = true;
       release();
     }
-    setGripperPosition(path.at(t + params_.time_step_s));
+    setGripperPosition(path.at(t));
     step();
     ++report.steps;
   }
