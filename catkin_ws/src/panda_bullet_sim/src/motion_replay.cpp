@@ -94,12 +94,24 @@ std::vector<MotionSequence> readMotion(std::istream& in, const std::string& name
       std::istringstream node_word(path ? std::string() : first);
       int samples = 0;
       GripperPath gripper;
-      if (!(path ? words >> node : node_word >> node) || !atEnd(node_word) ||
-          !(words >> delta.x() >> delta.y()) ||
-          (path && !(words >> samples >> gripper.grasp_time_s >> gripper.release_time_s)) ||
-          !atEnd(words))
+      bool read = (path ? words >> node : node_word >> node) && atEnd(node_word) &&
+                  words >> delta.x() >> delta.y();
+      if (read && path) {
+        read =
+            static_cast<bool>(words >> samples >> gripper.grasp_time_s >> gripper.release_time_s);
+        double from = 0.0, until = 0.0;
+        if (read && words >> from) {
+          read = static_cast<bool>(words >> until);
+          gripper.from_s = from;
+          gripper.until_s = until;
+        } else if (read) {
+          words.clear();  // no interval: what follows must be the line's end
+        }
+      }
+      if (!read || !atEnd(words))
         reader.fail("expected action " + std::to_string(t) + " as " +
-                    (path ? std::string("'path NODE DX DY K GRASP_S RELEASE_S'") : expected));
+                    (path ? std::string("'path NODE DX DY K GRASP_S RELEASE_S [FROM_S UNTIL_S]'")
+                          : expected));
       if (node < 0 || node >= kPoints)
         reader.fail("action " + std::to_string(t) + " grasps node " + std::to_string(node) +
                     ", expected 0..64");
@@ -155,8 +167,10 @@ void writeMotion(std::ostream& out, const std::vector<MotionSequence>& sequences
         continue;
       }
       const GripperPath& path = seq.paths[t];
-      out << " " << path.time_s.size() << " " << path.grasp_time_s << " " << path.release_time_s
-          << "\n";
+      out << " " << path.time_s.size() << " " << path.grasp_time_s << " " << path.release_time_s;
+      if (!std::isnan(path.from_s) || !std::isnan(path.until_s))
+        out << " " << path.from_s << " " << path.until_s;
+      out << "\n";
       for (std::size_t k = 0; k < path.time_s.size(); ++k)
         out << path.time_s[k] << " " << path.tcp_m[k].x() << " " << path.tcp_m[k].y() << " "
             << path.tcp_m[k].z() << "\n";

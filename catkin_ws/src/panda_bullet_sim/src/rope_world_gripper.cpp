@@ -115,6 +115,12 @@ void GripperPath::validate() const {
       badPath(what.str());
     }
   }
+  if (from_s > time_s.front() || until_s < time_s.back()) {  // false for NaN
+    std::ostringstream what;
+    what << "replays " << from_s << ".." << until_s << " s, expected from at most "
+         << time_s.front() << " s until at least " << time_s.back() << " s";
+    badPath(what.str());
+  }
   if (!(grasp_time_s >= time_s.front() && grasp_time_s <= release_time_s &&
         release_time_s <= time_s.back())) {
     std::ostringstream what;
@@ -143,10 +149,11 @@ ActionReport RopeWorld::followPath(const GripperPath& path) {
   bool grasped = false, released = false;
   // Physics step k runs from t_k to t_k + time_step_s with the gripper sent where the path is at
   // t_k, as sim_node sends the arm's trajectory sampled at the step's start.
-  const int steps =
-      static_cast<int>(std::ceil((path.time_s.back() - path.time_s.front()) / params_.time_step_s));
+  const double from = std::isnan(path.from_s) ? path.time_s.front() : path.from_s;
+  const double until = std::isnan(path.until_s) ? path.time_s.back() : path.until_s;
+  const int steps = static_cast<int>(std::ceil((until - from) / params_.time_step_s - 1e-9));
   for (int k = 0; k < steps; ++k) {
-    const double t = path.time_s.front() + k * params_.time_step_s;
+    const double t = from + k * params_.time_step_s;
     if (!grasped && t >= path.grasp_time_s) {
       grasped = true;
       grasp(std::numeric_limits<double>::infinity());
@@ -161,9 +168,13 @@ ActionReport RopeWorld::followPath(const GripperPath& path) {
     ++report.steps;
   }
   release();
-  const int before = static_cast<int>(std::lround(sim_time_s_ / params_.time_step_s));
-  report.settled = settle();
-  report.steps += static_cast<int>(std::lround(sim_time_s_ / params_.time_step_s)) - before;
+  if (std::isnan(path.until_s)) {
+    const int before = static_cast<int>(std::lround(sim_time_s_ / params_.time_step_s));
+    report.settled = settle();
+    report.steps += static_cast<int>(std::lround(sim_time_s_ / params_.time_step_s)) - before;
+  } else {
+    report.settled = maxNodeSpeed() < params_.settle_speed_mps;
+  }
   checkStable();
   report.simulated_s = sim_time_s_ - started;
   return report;

@@ -74,7 +74,8 @@ TEST(MotionReplay, TheRecordingsOwnParametersReproduceIt) {
 
 /// A path as the executor's: down from 5 cm onto state point `node` in 0.5 s, the grasp 0.1 s
 /// later, a carry of 1.2 s that lifts by 2 cm on the way (smoothstep across, a sine up and down),
-/// the release 0.2 s after it and a retreat up to 5 cm in 0.5 s; samples at 100 Hz from t0.
+/// the release 0.2 s after it and a retreat up to 5 cm in 0.5 s; samples at 100 Hz from t0. The
+/// interval replayed: from 0.4 s before the path until 1.5 s after it (no settling).
 GripperPath executorLikePath(const RopeWorld& world, int node, const Eigen::Vector2d& delta,
                              double t0) {
   const Eigen::Vector3d at = world.nodePositions().row(node * (world.params().num_nodes - 1) / 64);
@@ -97,6 +98,8 @@ GripperPath executorLikePath(const RopeWorld& world, int node, const Eigen::Vect
     add(retreat + 0.01 * k, target + Eigen::Vector3d(0, 0, 0.05 * k / 50.0));
   path.grasp_time_s = t0 + 0.55;
   path.release_time_s = t0 + carry + 1.2 + 0.1;
+  path.from_s = t0 - 0.4;
+  path.until_s = path.time_s.back() + 1.5;
   return path;
 }
 
@@ -144,6 +147,7 @@ TEST(MotionReplay, ARecordingMadeAlongGripperPathsReplaysAlongThem) {
     EXPECT_EQ(sequences[1].paths[t].time_s, recorded[1].paths[t].time_s);
     EXPECT_EQ(sequences[1].paths[t].tcp_m, recorded[1].paths[t].tcp_m);
     EXPECT_EQ(sequences[1].paths[t].release_time_s, recorded[1].paths[t].release_time_s);
+    EXPECT_EQ(sequences[1].paths[t].until_s, recorded[1].paths[t].until_s);
   }
   // The same actions replayed as the generator's scripted drags.
   auto scripted = sequences;
@@ -190,6 +194,16 @@ TEST(MotionReplay, AGripperPathIsInterpolatedAndChecked) {
   bad.tcp_m.pop_back();
   EXPECT_NE(refused(bad).find("3 times but 2 positions"), std::string::npos);
   bad = path;
+  bad.from_s = 1.5;
+  EXPECT_NE(refused(bad).find("replays 1.5..nan s, expected from at most 1 s until at least 4 s"),
+            std::string::npos);
+  bad = path;
+  bad.from_s = 0.0;
+  bad.until_s = 3.0;
+  EXPECT_NE(refused(bad).find("replays 0..3 s"), std::string::npos);
+  bad.until_s = 5.0;
+  EXPECT_NO_THROW(bad.validate());
+  bad = path;
   bad.tcp_m[1].x() = std::nan("");
   EXPECT_NE(refused(bad).find("sample 1 is not finite"), std::string::npos);
 }
@@ -232,6 +246,16 @@ TEST(MotionReplay, MalformedFilesNameTheLine) {
             std::string::npos);
   EXPECT_EQ(refused("rope_motion 2\n" + head + "path 3 0.01 0 2 0 1\n0 0 0 0\n1 0 0 0\n"),
             "accepted");
+  EXPECT_EQ(refused("rope_motion 2\n" + head + "path 3 0.01 0 2 0 1 -1 3\n0 0 0 0\n1 0 0 0\n"),
+            "accepted");
+  EXPECT_NE(refused("rope_motion 2\n" + head + "path 3 0.01 0 2 0 1 -1\n")
+                .find("as 'path NODE DX DY K GRASP_S RELEASE_S [FROM_S UNTIL_S]'"),
+            std::string::npos);
+  EXPECT_NE(refused("rope_motion 2\n" + head + "path 3 0.01 0 2 0 1 x\n").find("m.txt:5:"),
+            std::string::npos);
+  EXPECT_NE(refused("rope_motion 2\n" + head + "path 3 0.01 0 2 0 1 0.5 3\n0 0 0 0\n1 0 0 0\n")
+                .find("action 0: gripper path: replays 0.5..3 s"),
+            std::string::npos);
   EXPECT_EQ(refused("rope_motion 2\n" + head + "3 0.01 0\n"), "accepted");
 }
 

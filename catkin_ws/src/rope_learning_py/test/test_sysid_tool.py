@@ -209,6 +209,8 @@ def test_reads_and_replays_the_paths_the_arm_took(tmp_path):
     first = recorded.sequences[0].paths[1]
     assert first.tcp_m.shape == (201, 3)
     assert first.time_s[0] == 0.0 and first.release_time_s == pytest.approx(1.65)
+    # The replay covers the interval between the observations (1 s before, 4 s after its start).
+    assert (first.from_s, first.until_s) == pytest.approx((-1.0, 4.0))
     np.testing.assert_allclose(first.tcp_m[150, :2] - first.tcp_m[50, :2], [0.02, 0.0], atol=1e-12)
     scripted = motion_io.from_bags([str(path)], "true", chunk=10, replay="scripted")
     assert scripted.path_actions == 0
@@ -218,6 +220,7 @@ def test_reads_and_replays_the_paths_the_arm_took(tmp_path):
     motion_io.write_motion(recorded, motion_file)
     text = motion_file.read_text()
     assert text.startswith("rope_motion 2\n") and text.count("\npath 12 ") == 3
+    assert " 201 0.55 1.65 -1.0 4.0\n" in text
     replay = rosrun(
         "panda_bullet_sim",
         "replay_motion",

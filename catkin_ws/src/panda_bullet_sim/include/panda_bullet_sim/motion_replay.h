@@ -13,8 +13,11 @@
 // Version 2 ("rope_motion 2") lets an action be the gripper path the arm took instead (from a
 // trial's executor/action, rope_msgs/ExecutedAction): in place of its NODE DX DY line
 //
-//   path NODE DX DY K GRASP_S RELEASE_S   (the plan's action, K samples, when the gripper closed
-//   t x y z                                and opened, s; then K lines: time s, TCP m, `table`)
+//   path NODE DX DY K GRASP_S RELEASE_S [FROM_S UNTIL_S]
+//   t x y z
+//
+// (the plan's action, K samples, when the gripper closed and opened, optionally the interval to
+// replay, s: the observations before and after the action; then K lines: time s, TCP m, `table`).
 //
 // Such an action is replayed with RopeWorld::followPath, the others with applyAction.
 #pragma once

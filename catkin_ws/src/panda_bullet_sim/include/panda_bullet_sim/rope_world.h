@@ -2,6 +2,7 @@
 // one node through an anchor. ROS-free; used by the dataset generator, the benchmark and sim_node.
 #pragma once
 
+#include <limits>
 #include <memory>
 #include <random>
 #include <stdexcept>
@@ -51,17 +52,22 @@ struct ActionReport {
 
 /// A recorded TCP path (rope_msgs/ExecutedAction): positions (metres, `table`) at increasing
 /// times, the gripper closing at grasp_time_s and opening at release_time_s (seconds on the path's
-/// clock).
+/// clock). With from_s and until_s (the observations before and after the action), the replay
+/// covers that whole interval, the gripper held at the path's ends outside it, and does not settle
+/// at the end: the rope goes on moving after an action as long as it did when it was recorded.
 struct GripperPath {
   std::vector<double> time_s;
   std::vector<Eigen::Vector3d> tcp_m;
   double grasp_time_s = 0.0;
   double release_time_s = 0.0;
+  double from_s = std::numeric_limits<double>::quiet_NaN();   ///< NaN: from time_s.front()
+  double until_s = std::numeric_limits<double>::quiet_NaN();  ///< NaN: to time_s.back(), settle
 
   bool empty() const { return time_s.empty(); }
   /// Throws std::invalid_argument naming what is wrong: fewer than 2 samples, as many times as
   /// positions, times that do not increase, values that are not finite, or a grasp and release
-  /// not in order within the path's times.
+  /// not in order within the path's times, a from_s after the first time or an until_s before
+  /// the last (when given).
   void validate() const;
   /// The TCP at time t: linear between samples, held before the first and after the last.
   Eigen::Vector3d at(double t) const;
@@ -97,9 +103,10 @@ class RopeWorld {
   /// throws RopeInstabilityError when the simulation fails.
   ActionReport applyAction(int node, const Eigen::Vector2d& displacement_m);
   /// One action as an arm carried it out: the gripper placed at the path's first position and
-  /// moved along it, one physics step at a time; at grasp_time_s it grasps the node nearest the
-  /// TCP, wherever it is (the recorded grasp found the rope), and at release_time_s lets go; at
-  /// the path's end the rope settles. report.sim_node is the grasped node. Throws
+  /// moved along it, one physics step at a time, from from_s (or the first time) to until_s; at
+  /// grasp_time_s it grasps the node nearest the TCP, wherever it is (the recorded grasp found the
+  /// rope), and at release_time_s lets go; without until_s the rope settles at the path's end.
+  /// report.sim_node is the grasped node. Throws
   /// std::invalid_argument for an invalid path and RopeInstabilityError when the simulation fails.
   ActionReport followPath(const GripperPath& path);
 

@@ -25,12 +25,16 @@ class MotionError(ValueError):
 
 @dataclass
 class GripperPath:
-    """The TCP's path of one executed action (rope_msgs/ExecutedAction), seconds and metres."""
+    """The TCP's path of one executed action (rope_msgs/ExecutedAction), seconds and metres, and
+    the interval between the observations before and after it (seconds on the path's clock): the
+    replay covers that interval, as the rope moved through it, instead of settling."""
 
     time_s: np.ndarray  # (K,), increasing
     tcp_m: np.ndarray  # (K, 3), frame `table`
     grasp_time_s: float
     release_time_s: float
+    from_s: float | None = None  # <= time_s[0]
+    until_s: float | None = None  # >= time_s[-1]
 
 
 @dataclass
@@ -199,6 +203,7 @@ def from_bags(
                     )
                 else:
                     events.append((received.to_sec(), topic, msg))
+        stamps = [(t, t) for t, _ in series[states]]  # each state's own stamp
         # (stamp of the observation, executed actions so far, the plan or None for the end)
         marks: list[tuple[float, int, object]] = []
         step = 0
@@ -222,6 +227,8 @@ def from_bags(
                 continue
             before = nearest_in_time(series[states], stamp, WITHIN_S)
             after = nearest_in_time(series[states], next_stamp, WITHIN_S)
+            before_s = nearest_in_time(stamps, stamp, WITHIN_S)
+            after_s = nearest_in_time(stamps, next_stamp, WITHIN_S)
             if before is None or after is None:
                 source["skipped"] += 1
                 sequences.extend(_cut(run, chunk))
@@ -235,7 +242,7 @@ def from_bags(
             delta = np.array([action.displacement_x_m, action.displacement_y_m])
             path = None
             if replay != "scripted":
-                path = _executed_path(executed.get(step_at, []), stamp, next_stamp)
+                path = _executed_path(executed.get(step_at, []), before_s, after_s)
                 if path is None and replay == "path":
                     source["skipped"] += 1  # executed, but its path is not in the bag
                     sequences.extend(_cut(run, chunk))
@@ -254,17 +261,21 @@ def from_bags(
     return motion
 
 
-def _executed_path(messages: list, after_s: float, before_s: float) -> GripperPath | None:
-    """The TCP path of the ExecutedAction among ``messages`` (one step's) that started between
-    the two observations, in seconds from its start; None when there is none."""
+def _executed_path(messages: list, observed_s: float, next_observed_s: float) -> GripperPath | None:
+    """The TCP path of the ExecutedAction among ``messages`` (one step's) that ran between the
+    observations stamped ``observed_s`` and ``next_observed_s``, in seconds from its start, with
+    that interval; None when there is none."""
     for msg in messages:
         start = msg.header.stamp.to_sec()
-        if after_s <= start <= before_s:
+        time_s = np.asarray(msg.time_s, dtype=np.float64)
+        if len(time_s) and observed_s <= start and start + time_s[-1] <= next_observed_s:
             return GripperPath(
-                np.asarray(msg.time_s, dtype=np.float64),
+                time_s,
                 np.array([[p.x, p.y, p.z] for p in msg.tcp_m], dtype=np.float64).reshape(-1, 3),
                 float(msg.grasp_time_s),
                 float(msg.release_time_s),
+                observed_s - start,
+                next_observed_s - start,
             )
     return None
 
@@ -326,9 +337,10 @@ def write_motion(motion: Motion, path: str | pathlib.Path) -> None:
             if p is None:
                 lines.append(action)
                 continue
+            interval = f" {float(p.from_s)!r} {float(p.until_s)!r}" if p.from_s is not None else ""
             lines.append(
                 f"path {action} {len(p.time_s)} {float(p.grasp_time_s)!r} "
-                f"{float(p.release_time_s)!r}"
+                f"{float(p.release_time_s)!r}{interval}"
             )
             lines.extend(
                 f"{float(t)!r} {float(x)!r} {float(y)!r} {float(z)!r}"
