@@ -7,8 +7,9 @@
 #
 #   rosrun rope_bringup sysid_experiments.sh [RUN_DIR]
 #
-# Default RUN_DIR=runs/sysid (relative to the repository root). About 80 minutes on 2 CPU cores.
-# SYSID_BAG_STATES=true leaves out the identification from the bags' estimated states (9 min).
+# Default RUN_DIR=runs/sysid (relative to the repository root). About 2 hours on 2 CPU cores.
+# SYSID_PARTS picks parts (default "recordings true noisy bags loop"; "loop" needs "true");
+# SYSID_BAG_STATES=true leaves out the identification from the bags' estimated states.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")/../../../.." && pwd)"
 cd "$ROOT"
@@ -16,6 +17,8 @@ RUNS="${1:-runs/sysid}"
 CONFIGS=catkin_ws/src/rope_learning_py/config
 mkdir -p "$RUNS"
 step() { printf '\n[sysid_experiments] %s\n' "$*"; }
+PARTS=" ${SYSID_PARTS:-recordings true noisy bags loop} "
+part() { [[ "$PARTS" == *" $1 "* ]]; }
 
 # The rope the tool is not told about: three times as stiff, less friction, half the damping.
 HIDDEN=(bending_stiffness_nm2=0.0015 friction_coefficient=0.3 damping_per_s=5)
@@ -27,16 +30,21 @@ for kv in "${HIDDEN[@]}"; do
 done
 REFERENCE+=(--reference linear_density_kg_per_m=0.1 --reference radius_m=0.006)
 
+if part recordings; then
 step "recordings of the hidden rope: 10 x 10 drags to identify from (seed 31001), 60 x 30 to test on (seed 31002)"
 rosrun panda_bullet_sim generate_dataset --kind dynamics --count 10 --steps 10 --no-images \
   --jobs 2 --seed 31001 --out "$RUNS/hidden.h5" "${SET[@]}"
 rosrun panda_bullet_sim generate_dataset --kind dynamics --count 60 --steps 30 --no-images \
   --jobs 2 --seed 31002 --out "$RUNS/hidden_test.h5" "${SET[@]}"
+fi
 
+if part true; then
 step "identify from true states (100 actions, 5 keys)"
 rosrun rope_learning_py identify_sim_params --data "$RUNS/hidden.h5" --out "$RUNS/true_states" \
   "${REFERENCE[@]}" | tee "$RUNS/true_states.txt"
+fi
 
+if part noisy; then
 step "identify from noisy states (smooth noise of 3 and 10 mm RMS per point), measured on the clean recording"
 for noise in "3 0.003" "10 0.01"; do
   read -r noise_mm noise_m <<<"$noise"
@@ -44,8 +52,10 @@ for noise in "3 0.003" "10 0.01"; do
     --out "$RUNS/noisy_${noise_mm}mm" --state-noise-m "$noise_m" \
     --evaluate-data "$RUNS/hidden.h5" --scan 0 "${REFERENCE[@]}" | tee "$RUNS/noisy_${noise_mm}mm.txt"
 done
+fi
 
-step "trial rosbags from a stack whose simulator has the hidden parameters"
+if part bags; then
+step "trial rosbags from a stack whose simulator has the hidden parameters (with the arm's paths)"
 python - "$RUNS/stack_hidden.yaml" "${HIDDEN[@]}" <<'PY'
 import sys, yaml
 config = yaml.safe_load(open("catkin_ws/src/rope_bringup/config/stack.yaml"))
@@ -65,11 +75,20 @@ if [ ${#trials[@]} -gt 0 ]; then
   scripts/start_stack --config "$RUNS/stack_hidden.yaml" --run-dir "$RUNS/stack" -- \
     bash -c "${script% && }"
 fi
-for states in ${SYSID_BAG_STATES:-true estimated}; do
-  rosrun rope_learning_py identify_sim_params --bag "$RUNS"/bags/trial_*.bag --states "$states" \
-    --out "$RUNS/bag_$states" --scan 0 "${REFERENCE[@]}" | tee "$RUNS/bag_$states.txt"
+# Along the TCP paths the arm took (/executor/action), and as the generator's scripted drags.
+for replay in path scripted; do
+  rosrun rope_learning_py identify_sim_params --bag "$RUNS"/bags/trial_*.bag --states true \
+    --replay "$replay" --out "$RUNS/bag_true_$replay" --scan 0 "${REFERENCE[@]}" |
+    tee "$RUNS/bag_true_$replay.txt"
 done
+if [[ "${SYSID_BAG_STATES:-true estimated}" == *estimated* ]]; then
+  rosrun rope_learning_py identify_sim_params --bag "$RUNS"/bags/trial_*.bag --states estimated \
+    --replay path --evaluate-states true --out "$RUNS/bag_estimated" --scan 0 "${REFERENCE[@]}" |
+    tee "$RUNS/bag_estimated.txt"
+fi
+fi
 
+if part loop; then
 step "the loop closed: dynamics data with the identified, the default and the hidden parameters (seed 32001)"
 for world in identified default hidden; do
   case $world in
@@ -102,3 +121,4 @@ rosrun rope_learning_py eval_dynamics --model "identified=$RUNS/bilstm_identifie
   --model "default=$RUNS/bilstm_default/checkpoint.pt" \
   --model "hidden=$RUNS/bilstm_hidden/checkpoint.pt" \
   --data "$RUNS/hidden_test.h5" --horizon 30 --out "$RUNS/eval_loop" | tee "$RUNS/eval_loop.txt"
+fi
