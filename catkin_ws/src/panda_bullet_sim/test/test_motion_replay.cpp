@@ -17,11 +17,43 @@
 namespace panda_bullet_sim {
 namespace {
 
-/// Two sequences of `steps` random drags made with `params` (as generate_dataset makes them).
-std::vector<MotionSequence> record(const RopeParams& params, int steps) {
+/// A path as the executor's: down from 5 cm onto state point `node` in 0.5 s, the grasp 0.1 s
+/// later, a carry of 1.2 s that lifts by 2 cm on the way (smoothstep across, a sine up and down),
+/// the release 0.2 s after it and a retreat up to 5 cm in 0.5 s; samples at 100 Hz from t0. The
+/// interval replayed: from 0.4 s before the path until 1.5 s after it (no settling).
+GripperPath executorLikePath(const RopeWorld& world, int node, const Eigen::Vector2d& delta,
+                             double t0) {
+  const Eigen::Vector3d at = world.nodePositions().row(node * (world.params().num_nodes - 1) / 64);
+  GripperPath path;
+  auto add = [&](double t, const Eigen::Vector3d& p) {
+    path.time_s.push_back(t0 + t);
+    path.tcp_m.push_back(p);
+  };
+  const Eigen::Vector3d high = at + Eigen::Vector3d(0, 0, 0.05);
+  const Eigen::Vector3d target = at + Eigen::Vector3d(delta.x(), delta.y(), 0.0);
+  for (int k = 0; k <= 50; ++k) add(0.01 * k, high + (at - high) * (k / 50.0));
+  const double carry = 0.6;
+  for (int k = 0; k <= 120; ++k) {
+    const double u = k / 120.0, s = u * u * (3 - 2 * u);
+    add(carry + 0.01 * k,
+        at + s * (target - at) + Eigen::Vector3d(0, 0, 0.02 * std::sin(M_PI * u)));
+  }
+  const double retreat = carry + 1.2 + 0.2;
+  for (int k = 1; k <= 50; ++k)
+    add(retreat + 0.01 * k, target + Eigen::Vector3d(0, 0, 0.05 * k / 50.0));
+  path.grasp_time_s = t0 + 0.55;
+  path.release_time_s = t0 + carry + 1.2 + 0.1;
+  path.from_s = t0 - 0.4;
+  path.until_s = path.time_s.back() + 1.5;
+  return path;
+}
+
+/// Two sequences of `steps` random actions made with `params`: the generator's scripted drags (as
+/// generate_dataset makes them) or, with `along_paths`, executor-like gripper paths.
+std::vector<MotionSequence> record(const RopeParams& params, int steps, bool along_paths = false) {
   std::vector<MotionSequence> sequences;
-  std::mt19937_64 rng(11);
-  std::uniform_int_distribution<int> node(0, 64);
+  std::mt19937_64 rng(along_paths ? 12 : 11);
+  std::uniform_int_distribution<int> node(along_paths ? 2 : 0, along_paths ? 62 : 64);
   std::uniform_real_distribution<double> length(0.01, 0.03), angle(-M_PI, M_PI);
   for (int n = 0; n < 2; ++n) {
     RopeWorld world(params);
@@ -33,10 +65,16 @@ std::vector<MotionSequence> record(const RopeParams& params, int steps) {
       const int i = node(rng);
       const double l = length(rng), a = angle(rng);
       const Eigen::Vector2d delta(l * std::cos(a), l * std::sin(a));
-      try {
-        world.applyAction(i, delta);
-      } catch (const std::invalid_argument&) {
-        continue;
+      if (along_paths) {
+        seq.paths.push_back(executorLikePath(world, i, delta, 10.0 * seq.nodes.size()));
+        const ActionReport report = world.followPath(seq.paths.back());
+        EXPECT_EQ(report.sim_node, i * (params.num_nodes - 1) / 64);
+      } else {
+        try {
+          world.applyAction(i, delta);
+        } catch (const std::invalid_argument&) {
+          continue;
+        }
       }
       seq.nodes.push_back(i);
       seq.deltas.push_back(delta);
@@ -72,71 +110,12 @@ TEST(MotionReplay, TheRecordingsOwnParametersReproduceIt) {
   EXPECT_GT(other.horizon_m, 3 * own.horizon_m);
 }
 
-/// A path as the executor's: down from 5 cm onto state point `node` in 0.5 s, the grasp 0.1 s
-/// later, a carry of 1.2 s that lifts by 2 cm on the way (smoothstep across, a sine up and down),
-/// the release 0.2 s after it and a retreat up to 5 cm in 0.5 s; samples at 100 Hz from t0. The
-/// interval replayed: from 0.4 s before the path until 1.5 s after it (no settling).
-GripperPath executorLikePath(const RopeWorld& world, int node, const Eigen::Vector2d& delta,
-                             double t0) {
-  const Eigen::Vector3d at = world.nodePositions().row(node * (world.params().num_nodes - 1) / 64);
-  GripperPath path;
-  auto add = [&](double t, const Eigen::Vector3d& p) {
-    path.time_s.push_back(t0 + t);
-    path.tcp_m.push_back(p);
-  };
-  const Eigen::Vector3d high = at + Eigen::Vector3d(0, 0, 0.05);
-  const Eigen::Vector3d target = at + Eigen::Vector3d(delta.x(), delta.y(), 0.0);
-  for (int k = 0; k <= 50; ++k) add(0.01 * k, high + (at - high) * (k / 50.0));
-  const double carry = 0.6;
-  for (int k = 0; k <= 120; ++k) {
-    const double u = k / 120.0, s = u * u * (3 - 2 * u);
-    add(carry + 0.01 * k,
-        at + s * (target - at) + Eigen::Vector3d(0, 0, 0.02 * std::sin(M_PI * u)));
-  }
-  const double retreat = carry + 1.2 + 0.2;
-  for (int k = 1; k <= 50; ++k)
-    add(retreat + 0.01 * k, target + Eigen::Vector3d(0, 0, 0.05 * k / 50.0));
-  path.grasp_time_s = t0 + 0.55;
-  path.release_time_s = t0 + carry + 1.2 + 0.1;
-  path.from_s = t0 - 0.4;
-  path.until_s = path.time_s.back() + 1.5;
-  return path;
-}
-
-/// Two sequences of `steps` random actions made with `params` by following executor-like paths.
-std::vector<MotionSequence> recordAlongPaths(const RopeParams& params, int steps) {
-  std::vector<MotionSequence> sequences;
-  std::mt19937_64 rng(12);
-  std::uniform_int_distribution<int> node(2, 62);
-  std::uniform_real_distribution<double> length(0.01, 0.03), angle(-M_PI, M_PI);
-  for (int n = 0; n < 2; ++n) {
-    RopeWorld world(params);
-    world.resetRandom(rng);
-    MotionSequence seq;
-    seq.rope_length_m = params.length_m;
-    seq.states.push_back(world.state());
-    for (int t = 0; t < steps; ++t) {
-      const int i = node(rng);
-      const double l = length(rng), a = angle(rng);
-      const Eigen::Vector2d delta(l * std::cos(a), l * std::sin(a));
-      seq.paths.push_back(executorLikePath(world, i, delta, 10.0 * t));
-      const ActionReport report = world.followPath(seq.paths.back());
-      EXPECT_EQ(report.sim_node, i * (params.num_nodes - 1) / 64);
-      seq.nodes.push_back(i);
-      seq.deltas.push_back(delta);
-      seq.states.push_back(world.state());
-    }
-    sequences.push_back(seq);
-  }
-  return sequences;
-}
-
 TEST(MotionReplay, ARecordingMadeAlongGripperPathsReplaysAlongThem) {
   RopeParams hidden;
   hidden.bending_stiffness_nm2 = 1.5e-3;
   hidden.friction_coefficient = 0.3;
   hidden.damping_per_s = 5.0;
-  const auto recorded = recordAlongPaths(hidden, 3);
+  const auto recorded = record(hidden, 3, /*along_paths=*/true);
   std::stringstream file;
   writeMotion(file, recorded);
   EXPECT_EQ(file.str().rfind("rope_motion 2\n", 0), 0u);
