@@ -7,7 +7,8 @@
 #
 #   rosrun rope_bringup sysid_experiments.sh [RUN_DIR]
 #
-# Default RUN_DIR=runs/sysid (relative to the repository root). About 2 hours on 2 CPU cores.
+# Default RUN_DIR=runs/sysid (relative to the repository root). About 6 hours on 2 CPU cores,
+# most of it the bag identifications along the arm's paths.
 # SYSID_PARTS picks parts (default "recordings true noisy bags loop"; "loop" needs "true");
 # SYSID_BAG_STATES=true leaves out the identification from the bags' estimated states.
 set -euo pipefail
