@@ -494,20 +494,17 @@ def summary_text(report: dict) -> str:
         f"in {report['search_wall_s']:.0f} s ({report['cem']['from_cache']} from the cache)",
         f"{'parameters':<12}{'one-step mm':>13}{str(report['horizon']) + '-step mm':>12}",
     ]
-    for name, c in report["costs"].items():
+
+    def row(name: str, c: dict) -> str:
         horizon = c["horizon_m"]
-        lines.append(
+        return (
             f"{name:<12}{1000 * c['one_step_m']:>13.3f}"
             f"{(1000 * horizon if horizon is not None else math.nan):>12.3f}"
         )
+
+    lines += [row(name, c) for name, c in report["costs"].items()]
     evaluated = report.get("evaluated_on") or {}
-    for name, c in evaluated.items():
-        if name != "path":
-            horizon = c["horizon_m"]
-            lines.append(
-                f"{name + ' (eval)':<12}{1000 * c['one_step_m']:>13.3f}"
-                f"{(1000 * horizon if horizon is not None else math.nan):>12.3f}"
-            )
+    lines += [row(f"{name} (eval)", c) for name, c in evaluated.items() if name != "path"]
     if evaluated:
         lines.append(f"(eval): measured on {evaluated['path']}")
     lines.append("found: " + ", ".join(f"{k}={v:.4g}" for k, v in report["found_values"].items()))
