@@ -203,7 +203,7 @@ def from_bags(
                     )
                 else:
                     events.append((received.to_sec(), topic, msg))
-        stamps = [(t, t) for t, _ in series[states]]  # each state's own stamp
+        stamped = [(t, (t, x)) for t, x in series[states]]  # each state with its own stamp
         # (stamp of the observation, executed actions so far, the plan or None for the end)
         marks: list[tuple[float, int, object]] = []
         step = 0
@@ -225,14 +225,13 @@ def from_bags(
                 source["skipped"] += 1  # failed (0 executed) or several actions per plan
                 sequences.extend(_cut(run, chunk))
                 continue
-            before = nearest_in_time(series[states], stamp, WITHIN_S)
-            after = nearest_in_time(series[states], next_stamp, WITHIN_S)
-            before_s = nearest_in_time(stamps, stamp, WITHIN_S)
-            after_s = nearest_in_time(stamps, next_stamp, WITHIN_S)
-            if before is None or after is None:
+            observed = nearest_in_time(stamped, stamp, WITHIN_S)
+            next_observed = nearest_in_time(stamped, next_stamp, WITHIN_S)
+            if observed is None or next_observed is None:
                 source["skipped"] += 1
                 sequences.extend(_cut(run, chunk))
                 continue
+            (before_s, before), (after_s, after) = observed, next_observed
             action = plan.actions[0]
             node = int(action.grasp_node)
             if states == "true":
