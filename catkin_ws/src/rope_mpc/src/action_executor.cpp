@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <sstream>
 
 namespace rope_mpc {
@@ -193,23 +194,43 @@ ExecutionPlan ActionExecutor::plan(const Eigen::Vector2d& grasp_point_m,
     const bool turn_problem = error.cause == ExecutionError::Cause::kInverseKinematics ||
                               error.cause == ExecutionError::Cause::kTrajectoryCheck;
     const panda_model::JointVector ready = panda_model::PandaLimits::ready();
-    const bool high =
-        kinematics_.tcpPoseInTable(q_start).translation().z() >= params_.approach_height_m - 1e-3;
-    if (!turn_problem || !high || (q_start - ready).cwiseAbs().maxCoeff() < 1e-3) throw;
-    ExecutionStep first;
+    if (!turn_problem || (q_start - ready).cwiseAbs().maxCoeff() < 1e-3) throw;
+    std::vector<ExecutionStep> first;
     ExecutionPlan plan;
     try {
-      first = unwind(q_start);
+      first = upAndUnwind(q_start);
       plan = planWithYaws(grasp_point_m, displacement_m, yaw_rad, ready);
     } catch (const ExecutionError& after) {
       throw ExecutionError(
           std::string(error.what()) + "; after unwinding to the ready pose: " + after.what(),
           after.cause, after.code);
     }
-    plan.duration_s += first.trajectory.duration();
-    plan.steps.insert(plan.steps.begin(), std::move(first));
+    for (auto step = first.rbegin(); step != first.rend(); ++step) {
+      plan.duration_s += step->trajectory.duration();
+      plan.steps.insert(plan.steps.begin(), std::move(*step));
+    }
     return plan;
   }
+}
+
+std::optional<ExecutionStep> ActionExecutor::retreat(const JointVector& q) const {
+  const Eigen::Vector3d tcp = kinematics_.tcpPoseInTable(q).translation();
+  const double up_z = params_.approach_height_m;
+  if (tcp.z() >= up_z - 1e-3) return std::nullopt;
+  const double yaw = tcpYaw(q);
+  return move("retreat", {{tcp, yaw}, {Eigen::Vector3d(tcp.x(), tcp.y(), up_z), yaw}},
+              params_.limits.scaled(params_.descend_speed_fraction), q);
+}
+
+std::vector<ExecutionStep> ActionExecutor::upAndUnwind(const JointVector& q) const {
+  std::vector<ExecutionStep> steps;
+  JointVector at = q;
+  if (std::optional<ExecutionStep> up = retreat(q)) {
+    at = up->trajectory.points().back().positions;
+    steps.push_back(std::move(*up));
+  }
+  steps.push_back(unwind(at));
+  return steps;
 }
 
 Waypoint ActionExecutor::restFrom(double yaw) const {
@@ -224,9 +245,7 @@ Waypoint ActionExecutor::restFrom(double yaw) const {
 ExecutionPlan ActionExecutor::clearOut(const JointVector& q) const {
   if (!q.allFinite())
     throw ExecutionError("joint state is not finite", ExecutionError::Cause::kInput);
-  const Eigen::Vector3d tcp = kinematics_.tcpPoseInTable(q).translation();
   const double yaw = tcpYaw(q);
-  const double up_z = params_.approach_height_m;
   ExecutionPlan result;
   JointVector at = q;
   const auto add = [&](ExecutionStep step) {
@@ -235,10 +254,7 @@ ExecutionPlan ActionExecutor::clearOut(const JointVector& q) const {
     result.duration_s += step.trajectory.duration();
     result.steps.push_back(std::move(step));
   };
-  if (tcp.z() < up_z - 1e-3) {
-    add(move("retreat", {{tcp, yaw}, {Eigen::Vector3d(tcp.x(), tcp.y(), up_z), yaw}},
-             params_.limits.scaled(params_.descend_speed_fraction), q));
-  }
+  if (std::optional<ExecutionStep> up = retreat(q)) add(std::move(*up));
   const Waypoint from{kinematics_.tcpPoseInTable(at).translation(), yaw};
   try {
     add(move("clear", {from, restFrom(yaw)}, params_.limits, at));

@@ -172,6 +172,66 @@ TEST(ActionExecutor, AHandTurnedToJointSevensLimitStillPlansAndTurnsBack) {
   EXPECT_EQ(plan.steps.front().name, "approach");
 }
 
+TEST(ActionExecutor, AnArmLeftLowNearTheBaseRetreatsUnwindsAndPlans) {
+  // Where a stopped action can leave the arm: down at the rope, 2 cm above the table, folded
+  // close to the base (joint 4 near its limit; found by a search over random low poses). From
+  // there the Cartesian approach to these grasp points leaves the joint limits or jumps branch.
+  // Below approach height a joint-space unwind alone would sweep the rope: the plan goes
+  // straight up first, then unwinds to the ready pose, then acts.
+  const ActionExecutor executor(cellKinematics(), ExecutorParams{});
+  const ExecutorParams& p = executor.params();
+  JointVector first, second;
+  first << 0.27982, 0.39554, -0.04321, -2.56285, 0.09096, 2.95731, -1.50708;
+  second << 0.65218, 0.25982, -0.03654, -2.91955, -0.24456, 3.18036, 0.77875;
+  const std::vector<std::pair<JointVector, Eigen::Vector2d>> cases{{first, {-0.274, 0.162}},
+                                                                   {second, {-0.245, -0.2}}};
+  // Each action plans from there exactly when it plans from the ready pose (points this close
+  // to the base are reachable in some yaws only).
+  int from_ready = 0, from_low = 0, recovered = 0;
+  for (const auto& [low, grasp] : cases) {
+    const Eigen::Vector3d start = tcpAt(executor, low);
+    ASSERT_LT(start.z(), p.approach_height_m - 0.05);
+    for (double yaw = -M_PI; yaw < M_PI; yaw += 0.4) {
+      bool ready_ok = true;
+      try {
+        executor.plan(grasp, {0.02, 0.0}, yaw, PandaLimits::ready());
+        ++from_ready;
+      } catch (const ExecutionError&) {
+        ready_ok = false;
+      }
+      try {
+        const ExecutionPlan plan = executor.plan(grasp, {0.02, 0.0}, yaw, low);
+        ++from_low;
+        EXPECT_TRUE(ready_ok) << "yaw " << yaw << " plans from the low pose only";
+        const bool up_first = plan.steps.size() > 2 && plan.steps[0].name == "retreat" &&
+                              plan.steps[1].name == "unwind";
+        if (up_first) ++recovered;
+        JointVector from = low;
+        for (std::size_t i = 0; i < plan.steps.size(); ++i) {
+          const ExecutionStep& step = plan.steps[i];
+          if (step.kind != ExecutionStep::Kind::kMove) continue;
+          ASSERT_TRUE(step.trajectory.check(from).ok())
+              << step.name << ": " << step.trajectory.check(from).message;
+          for (const auto& s : step.cartesian) {
+            if (up_first && i == 0) {
+              EXPECT_LT((s.position_m.head<2>() - start.head<2>()).norm(), 2e-3)
+                  << "sideways at rope height";
+            }
+            if (step.name == "unwind") EXPECT_GE(s.position_m.z(), p.approach_height_m - 1e-3);
+          }
+          from = step.trajectory.points().back().positions;
+        }
+      } catch (const ExecutionError& error) {
+        EXPECT_FALSE(ready_ok) << "yaw " << yaw
+                               << " plans from the ready pose only: " << error.what();
+      }
+    }
+  }
+  EXPECT_GT(from_ready, 0) << "no yaw reaches the grasp points: the case tests nothing";
+  EXPECT_EQ(from_low, from_ready);
+  EXPECT_GT(recovered, 0) << "no action needed the retreat and unwind: the case no longer tests it";
+}
+
 TEST(ActionExecutor, ClearOutTakesTheArmUpAndBackToTheReadyPose) {
   const ActionExecutor executor(cellKinematics(), ExecutorParams{});
   const ExecutorParams& p = executor.params();

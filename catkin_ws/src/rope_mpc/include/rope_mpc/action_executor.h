@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <unordered_map>
@@ -107,9 +108,10 @@ class ActionExecutor {
   /// gripper turned to `yaw_rad`), descend, grasp, carry (lift by lift_height_m, across by
   /// `displacement_m`, down), release, retreat (up to approach height) and, with return_to_rest,
   /// clear (to the ready pose's TCP position and yaw, out of the camera's way). When no turn of
-  /// the gripper can be reached from `q_start` (joint 7 wound to its limit, say) and the TCP is at
-  /// approach height or above, the plan starts with "unwind": a joint-space move to Franka's ready
-  /// pose, at 30 % of the joint velocity limits.
+  /// the gripper can be reached from `q_start` (joint 7 wound to its limit, say, or the arm left
+  /// low and turned where a stopped action ended), the plan starts with "unwind": a joint-space
+  /// move to Franka's ready pose, at 30 % of the joint velocity limits, after a "retreat" straight
+  /// up to approach height when the TCP is below it.
   /// @param grasp_point_m  the rope point to grasp, metres, frame `table`
   /// @param displacement_m where to move it, metres, frame `table`
   /// @param yaw_rad        gripper yaw about the table's z axis (fingers close across the rope
@@ -145,6 +147,11 @@ class ActionExecutor {
   /// A checked joint-space move from `q` to Franka's ready pose (quintic in time, at rest at
   /// both ends); throws ExecutionError when the TCP would come below approach height.
   ExecutionStep unwind(const panda_model::JointVector& q) const;
+  /// Straight up from `q` to approach height at the descent's speed; nothing when the TCP is
+  /// there or above.
+  std::optional<ExecutionStep> retreat(const panda_model::JointVector& q) const;
+  /// retreat, then unwind: from anywhere above the table to the ready pose.
+  std::vector<ExecutionStep> upAndUnwind(const panda_model::JointVector& q) const;
   /// Where the clear move ends: the ready pose's TCP position and its yaw, nearest `yaw`.
   Waypoint restFrom(double yaw) const;
   /// A checked joint trajectory from `q` (at rest at waypoints.front()) through `waypoints`.
