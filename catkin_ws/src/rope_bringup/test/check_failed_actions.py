@@ -2,7 +2,7 @@
 """rostest node for failed_actions.test: the planner's estimate is the true rope moved 6 cm
 sideways, so each grasp misses; mppi_node must stop after ~max_failed_actions (3) failures in a
 row, having executed nothing and with the arm back up after each miss, and run again on the
-next goal once the estimate is right."""
+next goal once the estimate is right; a goal cleared while the arm is down brings it back up."""
 
 import math
 import threading
@@ -98,6 +98,23 @@ class FailedActionsTest(unittest.TestCase):
         self.assertEqual(stopped.step, 2, stopped.message)
         self.assertIn("max_steps", stopped.message)
         self.assertIn("/mppi_node", rosnode.get_node_names())
+
+        # A goal cleared while the arm is down at the rope (a trial that ends mid-action): the
+        # arm stops, lets go and goes back up, so that the next trial starts from there.
+        first = len(self.since(0))
+        self.goal_pub.publish(numpy_to_rope_state(GOAL, rospy.Time.now()))
+        wait_for(lambda: self.tcp_z() < 0.05, "the arm down at the rope", 120)
+        self.goal_pub.publish(RopeState())  # no points: no goal
+        wait_for(
+            lambda: any(s.message == "goal cleared" for s in self.since(first)),
+            "mppi_node to confirm the cleared goal",
+            30,
+        )
+        wait_for(lambda: self.tcp_z() > 0.3, "the arm back up after the cleared goal", 60)
+
+    def tcp_z(self) -> float:
+        tcp = self.tf.lookup_transform("table", "panda_tcp", rospy.Time(0), rospy.Duration(10.0))
+        return tcp.transform.translation.z
 
 
 if __name__ == "__main__":

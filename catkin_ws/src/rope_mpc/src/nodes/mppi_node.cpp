@@ -388,6 +388,9 @@ class MppiNode {
           const std::string released = arm_.release();  // nothing held once stopped
           if (!released.empty()) ROS_ERROR("releasing after a stop: %s", released.c_str());
         }
+        // Out of the camera's view and back toward the ready pose, for whatever comes next (a
+        // trial that ended mid-action left the arm low over the next trial's rope).
+        if (!g_stop_requested) clearArm();
         return false;
       }
       if (problem.empty() && s.kind == ExecutionStep::Kind::kGrasp) holding = true;
