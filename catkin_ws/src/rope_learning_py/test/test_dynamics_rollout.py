@@ -57,3 +57,38 @@ def test_batched_rollout_chunks_agree_with_one_batch():
     assert whole[1].shape == (7, 3, 65, 2)
     costs, states = BatchedRollout(model)(line().numpy(), nodes, deltas, None, False)
     assert costs is None and states is None
+
+
+def test_truncated_backpropagation_keeps_the_predictions_and_cuts_the_gradients():
+    torch.manual_seed(0)
+    model = BiLSTMDynamics(BiLSTMConfig(hidden=8))
+    rng = np.random.default_rng(1)
+    nodes = torch.as_tensor(rng.integers(0, 65, (4, 6)))
+    deltas = torch.as_tensor(rng.uniform(-0.03, 0.03, (4, 6, 2)), dtype=torch.float32)
+    target = line(0.02)
+
+    def loss_and_grads(detach_every):
+        model.zero_grad()
+        predicted = rollout(model, line(), nodes, deltas, detach_every)
+        loss = ((predicted - target) ** 2).mean()
+        loss.backward()
+        return predicted.detach(), [p.grad.clone() for p in model.parameters()]
+
+    plain, plain_grads = loss_and_grads(0)
+    for every in (6, 9):  # at or past the rollout's length: nothing is cut
+        predicted, grads = loss_and_grads(every)
+        torch.testing.assert_close(predicted, plain)
+        for g, h in zip(grads, plain_grads, strict=True):
+            torch.testing.assert_close(g, h)
+    predicted, grads = loss_and_grads(2)
+    torch.testing.assert_close(predicted, plain)
+    differences = [float((g - h).abs().max()) for g, h in zip(grads, plain_grads, strict=True)]
+    assert max(differences) > 1e-6, "cut every 2 steps, the gradients must change"
+
+
+def test_train_options_refuse_a_negative_detach_every():
+    from rope_learning.dynamics.training import TrainOptions  # noqa: PLC0415
+
+    with pytest.raises(ValueError, match="detach_every is -1"):
+        TrainOptions.from_dict({"detach_every": -1}, "config.yaml")
+    assert TrainOptions.from_dict({"detach_every": 10}).detach_every == 10

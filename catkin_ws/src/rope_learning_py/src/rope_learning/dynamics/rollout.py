@@ -16,17 +16,22 @@ def rollout(
     start: torch.Tensor,
     grasp_nodes: torch.Tensor,
     displacements_m: torch.Tensor,
+    detach_every: int = 0,
 ) -> torch.Tensor:
     """Rolls K sequences out in one batch.
 
     @param start  (K, 65, 2) or (65, 2) metres (one start shared by all K).
     @param grasp_nodes  (K, T) node indices; displacements_m (K, T, 2) metres.
+    @param detach_every  N > 0: the state is detached from the graph before every N-th step
+        (truncated backpropagation through the rollout; the predictions are the same).
     @return predicted states (K, T, 65, 2): the state after each action.
     """
     k, t = grasp_nodes.shape
     state = start.expand(k, -1, -1) if start.dim() == 2 else start
     states = []
     for step in range(t):
+        if detach_every > 0 and step > 0 and step % detach_every == 0:
+            state = state.detach()
         state = model(state, grasp_nodes[:, step], displacements_m[:, step])
         states.append(state)
     return torch.stack(states, dim=1)

@@ -7,7 +7,9 @@ recorded next position in cm^2 (the paper's), or ``distance``, the mean over nod
 itself in cm (smoothed within 0.1 mm of zero): the average deviation, the metric the evaluation
 reports, which does not let the many nodes far from the grasp that barely move carry small
 errors for free. With ``rollout_steps`` R > 1, the model is rolled R steps through the recorded
-actions from its own predictions and the loss is averaged over the R steps.
+actions from its own predictions and the loss is averaged over the R steps; ``detach_every`` N
+> 0 cuts the backpropagation through that rollout every N steps (the loss still sees all R
+states the model drifted into, the gradients run back at most N steps).
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ class TrainOptions:
     final_learning_rate_fraction: float = 0.05  # cosine decay to this fraction of the start
     weight_decay: float = 0.0
     rollout_steps: int = 1
+    detach_every: int = 0  # > 0: truncated backpropagation through the rollout, every N steps
     loss: str = "mse"  # or "distance"
     fraction: float = 1.0
     validation_fraction: float = 0.1
@@ -69,6 +72,8 @@ class TrainOptions:
     @classmethod
     def from_dict(cls, values: dict[str, Any], source: str = "options") -> TrainOptions:
         options = options_from_dict(cls, values, source)
+        if options.detach_every < 0:
+            raise ValueError(f"{source}: detach_every is {options.detach_every}, expected >= 0")
         if options.loss not in LOSSES:
             raise ValueError(
                 f"{source}: loss is {options.loss!r}, expected one of {sorted(LOSSES)}"
@@ -99,6 +104,7 @@ def batch_loss(
     loss: str = "mse",
     rows: torch.Tensor | None = None,
     amp: str = "none",
+    detach_every: int = 0,
 ) -> torch.Tensor:
     """The loss of the global batch ``windows`` (B, 2: sequence, first step), or of its
     ``rows`` only (a data-parallel process's part), with the augmentation drawn for the whole
@@ -117,7 +123,7 @@ def batch_loss(
         deltas = apply_planar_transform(transform, deltas)
     states, nodes, deltas = to_device(device, states, nodes, deltas)
     with autocast(device, amp):
-        predicted = rollout(model, states[:, 0], nodes, deltas)
+        predicted = rollout(model, states[:, 0], nodes, deltas, detach_every)
     return LOSSES[loss](predicted.float(), states[:, 1:])
 
 
@@ -282,6 +288,7 @@ def train_dynamics(
                 options.loss,
                 rows=rows,
                 amp=options.amp,
+                detach_every=options.detach_every,
             )
             if not torch.isfinite(loss):
                 raise FloatingPointError(f"training loss is {loss.item()} at epoch {epoch + 1}")
