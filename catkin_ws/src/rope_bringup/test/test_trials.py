@@ -339,3 +339,30 @@ def test_a_service_call_that_never_answers_is_bounded():
     with pytest.raises(ValueError, match="refused"):
         call_within(fails, 1.0, seed=2)
     assert call_within(lambda **r: r["seed"] + 1, 1.0, seed=2) == 3
+
+
+def test_a_signal_between_two_trials_stops_the_next_one():
+    import os  # noqa: PLC0415
+    import signal  # noqa: PLC0415
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    from rope_bringup.trial_runner import SignalForwarder  # noqa: PLC0415
+
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    try:
+        forwarder = SignalForwarder()
+        os.kill(os.getpid(), signal.SIGINT)  # no trial running: remembered
+        assert forwarder.signal == signal.SIGINT
+        sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+        assert forwarder.run(sleeper) == -signal.SIGTERM  # ended at once, not after 60 s
+        # While a trial runs, the signal goes on to it.
+        forwarder = SignalForwarder()
+        sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+        forwarder.child = sleeper
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert sleeper.wait(timeout=10) == -signal.SIGTERM
+        assert forwarder.signal == signal.SIGTERM
+    finally:
+        signal.signal(signal.SIGINT, before[0])
+        signal.signal(signal.SIGTERM, before[1])

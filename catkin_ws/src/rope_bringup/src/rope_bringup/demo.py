@@ -166,11 +166,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     # Ctrl-C or SIGTERM (start_stack passes a Ctrl-C on as SIGTERM): the trial clears the goal
     # and closes its bag, then the demo ends.
-    stop = trial_runner.forward_signals(trial)
-    trial.wait()
-    if stop["signal"] is not None:
+    stop = trial_runner.SignalForwarder()
+    stop.run(trial)
+    if stop.signal is not None:
         print(f"demo: interrupted; the trial's bag is {out}/trial.bag", file=sys.stderr)
-        return 128 + stop["signal"]
+        return 128 + stop.signal
     if not (out / "trial.bag").exists():
         print("demo: the trial recorded no bag", file=sys.stderr)
         return 1

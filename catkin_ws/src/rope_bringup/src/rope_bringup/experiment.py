@@ -255,7 +255,12 @@ def run_all(args: argparse.Namespace) -> int:
     print(f"experiment: {done} trials recorded already, {len(todo)} to run", file=sys.stderr)
     started = time.monotonic()
     commit = _commit()
+    stop = trial_runner.SignalForwarder()  # a Ctrl-C between two trials stops before the next
     for n, (pair, method) in enumerate(todo):
+        if stop.signal is not None:
+            print(f"experiment: stopped by signal {stop.signal} between trials", file=sys.stderr)
+            report(out)
+            return 128 + stop.signal
         bag = bag_path(out, method, pair)
         try:
             chosen = choose_pair(out, pair, args.first_seed, args.goal_radius_m, args.layout)
@@ -280,17 +285,15 @@ def run_all(args: argparse.Namespace) -> int:
         command += ["--steps", str(args.steps), "--bag", str(bag), "--policy", method, "--quiet"]
         command += ["--timeout", str(args.trial_timeout)]
         command += ["--goal-tolerance-m", str(args.goal_tolerance_m)]
-        child = subprocess.Popen(command)
-        stop = trial_runner.forward_signals(child)
-        returncode = child.wait()
-        if stop["signal"] is not None:
+        returncode = stop.run(subprocess.Popen(command))
+        if stop.signal is not None:
             print(
-                f"experiment: stopped by signal {stop['signal']} during pair {pair} ({method}); "
+                f"experiment: stopped by signal {stop.signal} during pair {pair} ({method}); "
                 "it runs again next time",
                 file=sys.stderr,
             )
             report(out)
-            return 128 + stop["signal"]
+            return 128 + stop.signal
         if returncode == 0:
             marker = {"start_seed": start_seed, "goal_seed": goal_seed, "commit": commit}
             bag.with_suffix(".done").write_text(json.dumps(marker) + "\n")

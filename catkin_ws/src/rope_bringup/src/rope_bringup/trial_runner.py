@@ -94,19 +94,29 @@ def call_within(proxy, timeout_s: float, **request):
     return result["answer"]
 
 
-def forward_signals(child) -> dict:
-    """SIGTERM and SIGINT to this process go on to the running trial ``child`` (a Popen of
-    run_trial, which then clears the goal and closes its bag) as SIGTERM; the returned dict's
-    "signal" says which came (None while none has)."""
-    stop = {"signal": None}
+class SignalForwarder:
+    """From its creation on, SIGTERM and SIGINT to this process are remembered (``signal``: the
+    last that came, None while none has) and go on to the running ``child`` (a Popen of run_trial,
+    which then clears the goal and closes its bag) as SIGTERM. Set ``child`` for each trial with
+    ``run``: a signal that comes between two trials stops the one about to start at once."""
 
-    def handler(signum, _frame):
-        stop["signal"] = signum
-        child.send_signal(signal.SIGTERM)
+    def __init__(self) -> None:
+        self.signal: int | None = None
+        self.child = None
+        signal.signal(signal.SIGTERM, self._handle)
+        signal.signal(signal.SIGINT, self._handle)
 
-    signal.signal(signal.SIGTERM, handler)
-    signal.signal(signal.SIGINT, handler)
-    return stop
+    def _handle(self, signum, _frame) -> None:
+        self.signal = signum
+        if self.child is not None and self.child.poll() is None:
+            self.child.send_signal(signal.SIGTERM)
+
+    def run(self, child) -> int:
+        """Waits for ``child``, forwarding the signals; its exit status."""
+        self.child = child
+        if self.signal is not None:  # came before the child was known
+            child.send_signal(signal.SIGTERM)
+        return child.wait()
 
 
 def run_parser() -> argparse.ArgumentParser:
