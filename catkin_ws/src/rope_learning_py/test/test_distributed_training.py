@@ -201,6 +201,13 @@ if world.main:
     torch.save({"grads": {k: p.grad for k, p in net.named_parameters()},
                 "buffers": dict(net.named_buffers())}, sys.argv[1])
 distributed.teardown()
+# At the interpreter's exit after this script, one process in four or five aborted inside gloo
+# ("terminate called without an active exception", no Python frame), with or without a barrier
+# before the teardown and with the wrapper freed first: end here, the results written.
+sys.stdout.flush()
+sys.stderr.flush()
+import os
+os._exit(0)
 """
 
 
