@@ -24,8 +24,9 @@ rosrun panda_bullet_sim generate_dataset --kind dynamics --count 300 --steps 100
 
 # The recipe: phase 1 with the one-step loss, then the phases named, each from the weights of the
 # phase before: rollout (6-step rollouts), rollout20, rollout50 (MSE), rollout50_distance (50-step
-# rollouts, the distance loss), rollout50_anneal (the same at a third of the learning rate) and
-# rollout50_anneal2 (once more, other windows, seed 3). MODEL, the run folder of the last phase,
+# rollouts, the distance loss), rollout50_anneal (the same at a third of the learning rate),
+# rollout50_anneal2 (once more, other windows, seed 3) and rollout50_tbptt (50-step rollouts,
+# truncated backpropagation). MODEL, the run folder of the last phase,
 # the phases, extra flags for every phase; each phase's run folder holds checkpoint.pt,
 # checkpoint.png and card.json. One thread each: the bi-LSTM and the baselines train side by side
 # (torch's spinning OpenMP threads would otherwise slow both many times over).
@@ -52,9 +53,10 @@ export OMP_WAIT_POLICY=PASSIVE
 # The bi-LSTM goes from the 20-step phase to 50-step rollouts with the distance loss at 1e-4:
 # with their MSE at 5e-4 (rollout50) its loss grew from 110 to 3 358 cm^2 in 3 epochs, and the
 # distance loss at 3e-4 (rollout50_distance) left it worse than the 20-step phase (models/
-# dynamics_cpu.md).
+# dynamics_cpu.md). Then the same at 3e-4 with truncated backpropagation (rollout50_tbptt:
+# gradients back 10 steps at most), which cut the runaway rollouts.
 step "bi-LSTM, cpu preset (the shipped model), beside the MLP and then the graph network"
-phases bilstm "$RUNS/bilstm" "rollout rollout20 rollout50_anneal" \
+phases bilstm "$RUNS/bilstm" "rollout rollout20 rollout50_anneal rollout50_tbptt" \
   > "$RUNS/bilstm.log" 2>&1 &
 bilstm_pid=$!
 phases mlp "$RUNS/mlp" "rollout rollout20 rollout50 rollout50_distance"
